@@ -1,0 +1,82 @@
+/* ftsmc-mj: per-integrator-stage hydrodynamic forces for the planar hull.
+ *
+ * Installed as MuJoCo's global mjcb_passive. MuJoCo calls it inside every mj_forward, so with
+ * the RK4 integrator the state-dependent forces below are recomputed at each of the 4 stages
+ * (a force written once per step into xfrc_applied is a zero-order hold and costs accuracy:
+ * see ../shared/notes/mujoco.md and tests/test_plant.py).
+ *
+ * It acts only on an mjData whose userdata starts with FT_MAGIC (others are left alone, since
+ * the callback is process-global). Layout of d->userdata (doubles), written by plant.py:
+ *   [0] FT_MAGIC  [1] model (0 design, 1 paper, 2 physical)  [2] current speed (m/s)
+ *   [3] current direction, towards, NED (rad)  [4..12] K = M_RB M^-1 (row major)
+ *   [13..21] M  [22..30] D  [31] rigid-body mass m (kg)  [32] enabled (1/0)
+ * Joints: qpos[0] = n, qpos[1] = e (world slides), qpos[2] = psi (hinge about down).
+ *
+ * The same physics, written in Python, is ftsmc_mj/hydro.py (model_nu_dot); the tests compare
+ * MuJoCo driven by this file against solve_ivp of that function.
+ */
+#include <math.h>
+#include <stdint.h>
+#include <mujoco/mujoco.h>
+
+#define FT_MAGIC 314159.0
+#define FT_NUSER 33
+
+static void matvec(const double* A, const double* x, double* y) {
+  for (int i = 0; i < 3; i++) y[i] = A[3*i]*x[0] + A[3*i+1]*x[1] + A[3*i+2]*x[2];
+}
+
+void ftsmc_passive(const mjModel* m, mjData* d) {
+  if (m->nuserdata < FT_NUSER || m->nv < 3) return;
+  const double* p = d->userdata;
+  if (p[0] != FT_MAGIC || p[32] == 0.0) return;
+  const int model = (int)p[1];
+  const double* K = p + 4;
+  const double* M = p + 13;
+  const double* D = p + 22;
+  const double mass = p[31];
+  const double psi = d->qpos[2];
+  const double c = cos(psi), s = sin(psi);
+  const double* qv = d->qvel;
+  const double nu[3] = {c*qv[0] + s*qv[1], -s*qv[0] + c*qv[1], qv[2]};
+  const double nuc[3] = {p[2]*cos(p[3] - psi), p[2]*sin(p[3] - psi), 0.0};
+  double h[3], t1[3], t2[3], f[3];
+  if (model == 2) {
+    /* physical: M nu_r' + C(nu_r) nu_r + D nu_r = (actuated);  h = -C nu_r - D nu_r + M nu_c' */
+    const double nur[3] = {nu[0] - nuc[0], nu[1] - nuc[1], nu[2]};
+    const double a = M[4]*nur[1] + M[5]*nur[2];
+    const double b = M[0]*nur[0];
+    const double Cn[3] = {-a*nur[2], b*nur[2], a*nur[0] - b*nur[1]};
+    const double nudc[3] = {nu[2]*nuc[1], -nu[2]*nuc[0], 0.0};
+    matvec(D, nur, t1);
+    matvec(M, nudc, t2);
+    for (int i = 0; i < 3; i++) h[i] = -Cn[i] - t1[i] + t2[i];
+  } else {
+    /* design, paper: h = -D nu + D nu_c  (current load D nu_c) */
+    const double dn[3] = {nuc[0] - nu[0], nuc[1] - nu[1], -nu[2]};
+    matvec(D, dn, h);
+  }
+  matvec(K, h, f);
+  if (model != 0) {          /* + C_RB(nu) nu = [-m r v, m r u, 0] of the MuJoCo body */
+    f[0] += -mass*nu[2]*nu[1];
+    f[1] += mass*nu[2]*nu[0];
+  }
+  d->qfrc_passive[0] += c*f[0] - s*f[1];
+  d->qfrc_passive[1] += s*f[0] + c*f[1];
+  d->qfrc_passive[2] += f[2];
+}
+
+void ftsmc_install(void) { mjcb_passive = ftsmc_passive; }
+void ftsmc_uninstall(void) { if (mjcb_passive == ftsmc_passive) mjcb_passive = 0; }
+int ftsmc_installed(void) { return mjcb_passive == ftsmc_passive; }
+
+/* nstep mj_steps; returns the total MuJoCo warning count afterwards (0 = clean). Called from
+ * numba-compiled loops with the integer addresses of mjModel / mjData. */
+long ftsmc_step(uintptr_t mp, uintptr_t dp, long nstep) {
+  const mjModel* m = (const mjModel*)mp;
+  mjData* d = (mjData*)dp;
+  for (long i = 0; i < nstep; i++) mj_step(m, d);
+  long n = 0;
+  for (int i = 0; i < mjNWARNING; i++) n += d->warning[i].number;
+  return n;
+}

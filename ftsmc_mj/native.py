@@ -1,0 +1,102 @@
+"""Build and load the small C helper (``_native/passive.c``) that MuJoCo calls per RK4 stage.
+
+The library is compiled on first use with the system C compiler (``cc``/``gcc``) against the
+headers and ``libmujoco`` that ship inside the ``mujoco`` wheel, and cached under
+``$FTSMC_MJ_CACHE`` (default ``~/.cache/ftsmc_mj``), keyed by the source, the MuJoCo version
+and the Python platform. Nothing is written into the source tree.
+
+Why C: the plant's hydrodynamic terms depend on the state, and recomputing them at every
+integrator stage is what makes MuJoCo's RK4 match the ODE to ~1e-9 m instead of ~1e-3 m; a
+Python ``mjcb_passive`` costs ~45 µs per step, this one well under 1 µs (benchmarks/).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+from functools import lru_cache
+from pathlib import Path
+
+import mujoco
+
+_SRC = Path(__file__).with_name("_native") / "passive.c"
+
+
+def _mujoco_lib() -> Path:
+    pkg = Path(mujoco.__file__).parent
+    libs = sorted(pkg.glob("libmujoco.so*")) + sorted(pkg.glob("libmujoco*.dylib"))
+    if not libs:
+        raise RuntimeError(f"libmujoco not found in {pkg}")
+    return libs[0]
+
+
+def _cache_dir() -> Path:
+    base = os.environ.get("FTSMC_MJ_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "ftsmc_mj")
+    return Path(base)
+
+
+@lru_cache(maxsize=1)
+def library() -> ctypes.CDLL:
+    """The compiled helper, built if needed. Raises RuntimeError with the compiler's output."""
+    src = _SRC.read_bytes()
+    lib_mj = _mujoco_lib()
+    key = hashlib.sha256(src + mujoco.__version__.encode() + sysconfig.get_platform().encode()
+                         + str(lib_mj).encode()).hexdigest()[:16]
+    out = _cache_dir() / f"ftsmc_native_{key}.so"
+    if not out.exists():
+        cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+        if cc is None:
+            raise RuntimeError("ftsmc_mj needs a C compiler (cc or gcc) to build its MuJoCo "
+                               "callback; install gcc (apt-get install gcc)")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_suffix(f".{os.getpid()}.tmp")
+        inc = Path(mujoco.__file__).parent / "include"
+        cmd = [cc, "-O2", "-shared", "-fPIC", "-std=c99", f"-I{inc}", str(_SRC), "-o",
+               str(tmp), str(lib_mj), f"-Wl,-rpath,{lib_mj.parent}", "-lm"]
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        if res.returncode != 0:
+            raise RuntimeError("building the MuJoCo callback failed:\n" + " ".join(cmd)
+                               + "\n" + res.stderr)
+        os.replace(tmp, out)  # atomic: concurrent builders never see a half-written file
+    # Load libmujoco the way the mujoco module did, so both share one mjcb_passive global.
+    ctypes.CDLL(str(lib_mj), mode=ctypes.RTLD_GLOBAL)
+    lib = ctypes.CDLL(str(out))
+    lib.ftsmc_step.argtypes = [ctypes.c_uint64, ctypes.c_uint64, ctypes.c_long]
+    lib.ftsmc_step.restype = ctypes.c_long
+    lib.ftsmc_install.restype = None
+    lib.ftsmc_installed.restype = ctypes.c_int
+    return lib
+
+
+def install_callback() -> None:
+    """Install the hull callback as MuJoCo's (process-global) ``mjcb_passive``.
+
+    It only acts on data whose userdata carries the ftsmc-mj magic number, so other models in
+    the same process are not affected. Refuses to replace somebody else's callback.
+    """
+    lib = library()
+    if lib.ftsmc_installed():
+        return
+    if mujoco.get_mjcb_passive() is not None:
+        raise RuntimeError("another mjcb_passive callback is installed; ftsmc_mj needs its own")
+    lib.ftsmc_install()
+    if not lib.ftsmc_installed():  # pragma: no cover - would mean two libmujoco copies
+        raise RuntimeError("could not install the MuJoCo passive callback")
+
+
+def step_function():
+    """The ctypes function ``ftsmc_step(model_addr, data_addr, nstep) -> warnings``.
+
+    Callable from Python and from numba-compiled code alike.
+    """
+    return library().ftsmc_step
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(library(), file=sys.stderr)

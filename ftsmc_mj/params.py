@@ -1,0 +1,229 @@
+"""Vessel parameters of the paper (Table 1 and eq. 31), as a frozen, validated dataclass.
+
+Frames: η = [n, e, ψ] in NED (north m, east m, heading rad, positive clockwise seen from
+above); ν = [u, v, r] in the body frame (surge m/s, sway m/s, yaw rate rad/s).
+Generalised forces τ = [X, Y, N] in the body frame (N, N, N·m).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .validation import (
+    ConfigError,
+    check_bool,
+    check_choice,
+    check_finite_array,
+    check_positive,
+    check_range,
+)
+
+#: Paper eq. 31: total inertia matrix M = M_RB + M_A (kg, kg·m, kg·m²).
+PAPER_M = (
+    (6.6073e7, 0.0, 0.0),
+    (0.0, 8.9985e7, -3.7964e7),
+    (0.0, -3.7964e7, 2.7050e11),
+)
+#: Paper eq. 31: linear damping matrix D (N·s/m, N·s, N·m·s).
+PAPER_D = (
+    (0.0, 0.0, 0.0),
+    (0.0, 2.7468e5, -6.2368e6),
+    (0.0, -6.2368e6, 1.4528e9),
+)
+
+
+def _as_matrix(name: str, value) -> np.ndarray:
+    a = check_finite_array(name, value, (3, 3))
+    return a
+
+
+@dataclass(frozen=True, kw_only=True)
+class VesselParams:
+    """The 3-DOF vessel of the paper (Section 4, Table 1, eq. 29–31).
+
+    Attributes:
+        mass: rigid-body mass m (kg). Paper: 6.3e7.
+        length: length L (m). Paper: 185.
+        beam: breadth B (m). Paper: 39.2.
+        M: total inertia matrix M = M_RB + M_A of eq. 31, body frame (SI); symmetric
+            positive definite.
+        D: linear damping matrix D of eq. 31, body frame (SI); its symmetric part must be
+            positive semi-definite (damping dissipates, νᵀDν ≥ 0).
+        Iz_rb: yaw inertia (kg·m²) given to the MuJoCo rigid body. Any positive value gives
+            the same motion (the added-mass shaping removes it, see ``hydro.mass_shaping``);
+            the default uses a radius of gyration of 0.25 L, a textbook value for tankers
+            (Fossen 2011, §7.1), only so that MuJoCo's own numbers look physical.
+    """
+
+    mass: float = 6.3e7
+    length: float = 185.0
+    beam: float = 39.2
+    M: tuple[tuple[float, ...], ...] = PAPER_M
+    D: tuple[tuple[float, ...], ...] = PAPER_D
+    Iz_rb: float = field(default=6.3e7 * (0.25 * 185.0) ** 2)
+
+    def __post_init__(self) -> None:
+        check_positive("vessel.mass", self.mass)
+        check_positive("vessel.length", self.length)
+        check_positive("vessel.beam", self.beam)
+        check_positive("vessel.Iz_rb", self.Iz_rb)
+        M = _as_matrix("vessel.M", self.M)
+        D = _as_matrix("vessel.D", self.D)
+        if not np.allclose(M, M.T, rtol=1e-12, atol=0.0):
+            raise ConfigError("vessel.M", "must be symmetric", M.tolist())
+        if np.min(np.linalg.eigvalsh(M)) <= 0.0:
+            raise ConfigError("vessel.M", "must be positive definite (all eigenvalues > 0)",
+                              M.tolist())
+        sym = 0.5 * (D + D.T)
+        lam = np.linalg.eigvalsh(sym)
+        if np.min(lam) < -1e-9 * max(1.0, float(np.max(np.abs(lam)))):
+            raise ConfigError("vessel.D", "symmetric part must be positive semi-definite "
+                              "(negative damping injects energy)", D.tolist())
+        # Store as tuples of floats so the dataclass stays hashable and TOML friendly.
+        object.__setattr__(self, "M", tuple(tuple(float(x) for x in row) for row in M))
+        object.__setattr__(self, "D", tuple(tuple(float(x) for x in row) for row in D))
+
+    @property
+    def M_array(self) -> np.ndarray:
+        """M as a (3, 3) float array (a copy)."""
+        return np.array(self.M, dtype=float)
+
+    @property
+    def D_array(self) -> np.ndarray:
+        """D as a (3, 3) float array (a copy)."""
+        return np.array(self.D, dtype=float)
+
+    @property
+    def M_rb_diag(self) -> np.ndarray:
+        """Diagonal of the MuJoCo rigid body's generalised inertia diag(m, m, Iz_rb)."""
+        return np.array([self.mass, self.mass, self.Iz_rb])
+
+
+@dataclass(frozen=True, kw_only=True)
+class WindParams:
+    """Wind: mean speed and direction of Table 1, Blendermann (1994) loads, seeded gusts.
+
+    Attributes:
+        enabled: apply wind at all.
+        speed: mean wind speed V_w (m/s), ≥ 0. Paper: Ws = 17.1.
+        direction: where the wind comes **from**, NED, clockwise from north (rad). Paper:
+            Wa = π/3 (the paper does not say from/towards; "from" is the meteorological
+            convention and what the issue asks for).
+        gusts: add the first-order Gauss–Markov gust speed of ``hydro.gust_update``.
+        gust_sigma: stationary standard deviation of the gust speed (m/s), ≥ 0. Our choice:
+            10 % of the mean speed (a turbulence intensity typical at sea, NORSOK N-003 §6.3).
+        gust_time_constant: T_g (s), > 0. Our choice: 10 s.
+        area_front, area_lat: projected frontal and lateral windage areas A_F, A_L (m²). The
+            paper gives only L and B; we assume a windage height of 8 m above the waterline
+            for a loaded tanker (A_F = 8 B, A_L = 8 L; wind-current note).
+        cdt, cdl_af_bow, cdl_af_stern, delta, s_l: Blendermann's coefficients for a loaded
+            tanker (Blendermann 1994, Table; Fossen 2011 Table 8.2): CDt = 0.70,
+            CDl_AF = 0.90 (bow) / 0.55 (stern), δ = 0.40, s_L/L ≈ 0 (s_L in m).
+        rho_air: air density (kg/m³).
+    """
+
+    enabled: bool = True
+    speed: float = 17.1
+    direction: float = math.pi / 3
+    gusts: bool = True
+    gust_sigma: float = 1.71
+    gust_time_constant: float = 10.0
+    area_front: float = 8.0 * 39.2
+    area_lat: float = 8.0 * 185.0
+    cdt: float = 0.70
+    cdl_af_bow: float = 0.90
+    cdl_af_stern: float = 0.55
+    delta: float = 0.40
+    s_l: float = 0.0
+    rho_air: float = 1.224
+
+    def __post_init__(self) -> None:
+        check_bool("wind.enabled", self.enabled)
+        check_bool("wind.gusts", self.gusts)
+        check_range("wind.speed", self.speed, 0.0, 100.0)
+        check_range("wind.direction", self.direction, -4.0 * math.pi, 4.0 * math.pi)
+        check_range("wind.gust_sigma", self.gust_sigma, 0.0, 50.0)
+        check_range("wind.gust_time_constant", self.gust_time_constant, 1e-3, 1e6)
+        check_range("wind.area_front", self.area_front, 1e-6, 1e6)
+        check_range("wind.area_lat", self.area_lat, 1e-6, 1e6)
+        check_range("wind.cdt", self.cdt, 1e-6, 10.0)
+        check_range("wind.cdl_af_bow", self.cdl_af_bow, 0.0, 10.0)
+        check_range("wind.cdl_af_stern", self.cdl_af_stern, 0.0, 10.0)
+        check_range("wind.delta", self.delta, 0.0, 1.0)
+        check_range("wind.s_l", self.s_l, -1e3, 1e3)
+        check_range("wind.rho_air", self.rho_air, 0.0, 10.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class CurrentParams:
+    """Constant, irrotational ocean current (Fossen 2011, §8.3).
+
+    Attributes:
+        enabled: apply the current at all.
+        speed: V_c (m/s), ≥ 0. Paper: Cs = 0.771.
+        direction: where the water goes **towards**, NED (rad). Paper: Ca = π/12.
+    """
+
+    enabled: bool = True
+    speed: float = 0.771
+    direction: float = math.pi / 12
+
+    def __post_init__(self) -> None:
+        check_bool("current.enabled", self.enabled)
+        check_range("current.speed", self.speed, 0.0, 20.0)
+        check_range("current.direction", self.direction, -4.0 * math.pi, 4.0 * math.pi)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SaturationParams:
+    """Asymmetric actuator limits, body frame (N, N, N·m). Unknown to the controller.
+
+    Attributes:
+        enabled: clip the command at all (case 4.2) or pass it through (case 4.1).
+        tau_max: upper limits, > 0. Paper eq. 38: [4e7, 4e7, 2e10].
+        tau_min: lower limits, < 0. Paper eq. 38: [−3e7, −2e7, −1.9e10].
+    """
+
+    enabled: bool = False
+    tau_max: tuple[float, float, float] = (4e7, 4e7, 2e10)
+    tau_min: tuple[float, float, float] = (-3e7, -2e7, -1.9e10)
+
+    def __post_init__(self) -> None:
+        check_bool("saturation.enabled", self.enabled)
+        hi = check_finite_array("saturation.tau_max", self.tau_max, (3,))
+        lo = check_finite_array("saturation.tau_min", self.tau_min, (3,))
+        if np.any(hi <= 0.0) or np.any(hi > 1e15):
+            raise ConfigError("saturation.tau_max", "every entry must be in (0, 1e15]",
+                              hi.tolist())
+        if np.any(lo >= 0.0) or np.any(lo < -1e15):
+            raise ConfigError("saturation.tau_min", "every entry must be in [-1e15, 0)",
+                              lo.tolist())
+        object.__setattr__(self, "tau_max", tuple(float(x) for x in hi))
+        object.__setattr__(self, "tau_min", tuple(float(x) for x in lo))
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) arrays; ±inf when disabled."""
+        if not self.enabled:
+            return np.full(3, -np.inf), np.full(3, np.inf)
+        return np.array(self.tau_min), np.array(self.tau_max)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlantParams:
+    """Which plant model, and MuJoCo's integration step.
+
+    Attributes:
+        model: ``design`` (eq. 32–33 exactly), ``paper`` (eq. 29) or ``physical``
+            (Coriolis and relative-velocity current); see ``hydro``.
+        timestep: MuJoCo step (s). The control period must be a whole multiple of it.
+    """
+
+    model: str = "paper"
+    timestep: float = 0.001
+
+    def __post_init__(self) -> None:
+        check_choice("plant.model", self.model, ("design", "paper", "physical"))
+        check_range("plant.timestep", self.timestep, 1e-5, 0.1)

@@ -1,0 +1,345 @@
+r"""The MuJoCo plant: owns ``MjModel``/``MjData`` and advances the hull one control period.
+
+How the paper's vessel is put into MuJoCo (exactly, not approximately):
+
+* ``assets/vessel.xml`` is a rigid body with M_RB = diag(m, m, I_z) on world slides (north,
+  east) and a hinge (heading), NED with z down, contacts and constraints off, RK4.
+* The control τ (body frame) goes through three motors on the body site whose gear columns
+  are K = M_RB M⁻¹ (``hydro.mass_shaping``), so MuJoCo applies K τ at every integrator stage,
+  with their ``forcerange`` the saturation of eq. 38. The wind (with gusts) goes through three
+  more, unlimited motors in the same way; it is held constant in the body frame over a control
+  period (a zero-order hold, as a sampled exogenous input).
+* Everything that depends on the state — D ν, the current, the Coriolis terms of the
+  ``physical`` model, the C_RB(ν)ν of the MuJoCo body — is added to ``qfrc_passive`` by the
+  compiled callback ``_native/passive.c`` at every RK4 stage, so that the motion obeys
+  M ν̇ = τ + w − D ν + e_model(ν) of ``hydro.model_nu_dot`` to ~1e-10 m over a minute.
+
+Units: ``ctrl`` is τ / CTRL_SCALE with CTRL_SCALE = 2²⁰ N (N·m): MuJoCo zeroes *all* actuator
+forces when any |ctrl| > 1e10 (mjMAXVAL); the unsaturated case commands ~1e14 N·m at t = 0.
+A power of two keeps τ = ctrl × 2²⁰ exact. Any MuJoCo warning raises ``SimulationError``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numba import njit
+
+from . import hydro, native
+from .params import CurrentParams, PlantParams, SaturationParams, VesselParams, WindParams
+from .validation import SimulationError, check_finite_array
+
+ASSETS = Path(__file__).resolve().parent.parent / "assets"
+VESSEL_XML = ASSETS / "vessel.xml"
+SCENE_XML = ASSETS / "scene.xml"
+
+CTRL_SCALE = 2.0**20
+MAX_CTRL = 1e9  # refuse commands whose ctrl would come within 10× of MuJoCo's 1e10
+FT_MAGIC = 314159.0
+
+# Layout of the packed plant parameter vector handed to compiled code (``pack``).
+P_MODEL, P_M, P_MINV, P_D = 0, 1, 10, 19
+P_LO, P_HI = 28, 31
+P_WIND_ON, P_WIND_V, P_WIND_DIR, P_GUST_ON, P_GUST_SIG, P_GUST_T = 34, 35, 36, 37, 38, 39
+P_AF, P_AL, P_LEN, P_CDT, P_CDLB, P_CDLS, P_DELTA, P_SL, P_RHO = range(40, 49)
+P_CUR_V, P_CUR_DIR, P_H = 49, 50, 51
+P_SIZE = 52
+
+
+def _resolve_xml(xml_path: Path | str | None) -> Path:
+    p = Path(xml_path) if xml_path is not None else VESSEL_XML
+    if not p.exists():
+        raise FileNotFoundError(f"plant model file not found: {p}")
+    return p
+
+
+@njit(cache=True)
+def plant_wind(P: np.ndarray, gust: float, psi: float, nu: np.ndarray) -> np.ndarray:
+    """Body-frame wind force at this instant, with the current gust speed (m/s)."""
+    if P[P_WIND_ON] == 0.0:
+        return np.zeros(3)
+    v = P[P_WIND_V] + (gust if P[P_GUST_ON] != 0.0 else 0.0)
+    if v < 0.0:
+        v = 0.0
+    return hydro.wind_force(v, P[P_WIND_DIR], psi, nu, P[P_AF], P[P_AL], P[P_LEN], P[P_CDT],
+                            P[P_CDLB], P[P_CDLS], P[P_DELTA], P[P_SL], P[P_RHO])
+
+
+@njit(cache=True)
+def plant_pre_step(P: np.ndarray, gust: float, qpos: np.ndarray, qvel: np.ndarray,
+                   ctrl: np.ndarray, tau_cmd: np.ndarray, out: np.ndarray) -> int:
+    """Write one control period's ``ctrl`` and the plant's signals at t_k into ``out``.
+
+    ``out`` (18,) receives ν (0:3), η̇ (3:6), τ applied (6:9), w_env (9:12), the wind (12:15)
+    and the true augmented disturbance D of eq. 8 (15:18), all at t_k. Returns 0, or 1 when
+    a command is not finite or would exceed MuJoCo's control range.
+    """
+    psi = qpos[2]
+    eta_dot = qvel[:3]
+    nu = hydro.ned_to_body(psi, eta_dot)
+    wind = plant_wind(P, gust, psi, nu)
+    tau = np.empty(3)
+    for i in range(3):
+        c = tau_cmd[i]
+        if not math.isfinite(c) or abs(c) > MAX_CTRL * CTRL_SCALE:
+            return 1
+        lo = P[P_LO + i]
+        hi = P[P_HI + i]
+        tau[i] = lo if c < lo else (hi if c > hi else c)
+        ctrl[i] = c / CTRL_SCALE
+        ctrl[3 + i] = wind[i] / CTRL_SCALE
+    model = int(P[P_MODEL])
+    M = P[P_M:P_M + 9].reshape(3, 3)
+    Minv = P[P_MINV:P_MINV + 9].reshape(3, 3)
+    D = P[P_D:P_D + 9].reshape(3, 3)
+    w_env = hydro.env_force(model, M, D, nu, psi, wind, P[P_CUR_V], P[P_CUR_DIR])
+    nu_dot = hydro.model_nu_dot(model, M, Minv, D, nu, psi, tau, wind, P[P_CUR_V],
+                                P[P_CUR_DIR])
+    acc = hydro.eta_ddot(psi, nu, nu_dot)
+    f, g = hydro.design_f_g(Minv, D, psi, nu)
+    d_true = acc - f - g @ tau_cmd
+    out[0:3] = nu
+    out[3:6] = eta_dot
+    out[6:9] = tau
+    out[9:12] = w_env
+    out[12:15] = wind
+    out[15:18] = d_true
+    return 0
+
+
+@njit(cache=True)
+def plant_post_step(P: np.ndarray, gust: float, seed: np.uint64, k: int) -> float:
+    """The gust speed for t_{k+1} from the one at t_k (exact Gauss–Markov step)."""
+    if P[P_GUST_ON] == 0.0:
+        return 0.0
+    xi = hydro.gauss_noise(seed, np.uint64(k))
+    return hydro.gust_update(gust, P[P_H], P[P_GUST_SIG], P[P_GUST_T], xi)
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """Everything needed to continue a run bit for bit (``Plant.get_state``)."""
+
+    k: int
+    time: float
+    qpos: np.ndarray
+    qvel: np.ndarray
+    gust: float
+
+
+class Plant:
+    """The hull in MuJoCo, advanced one control period at a time.
+
+    Args:
+        vessel: M, D and dimensions (paper eq. 31, Table 1).
+        wind, current: environment (Table 1 values by default).
+        saturation: actuator limits (eq. 38 when enabled).
+        plant: model switch (``design``/``paper``/``physical``) and MuJoCo step (s).
+        control_period: h (s), a whole multiple of ``plant.timestep``.
+        seed: gust noise stream.
+        xml_path: an alternative MJCF file with the same named joints, site and motors.
+    """
+
+    def __init__(self, *, vessel: VesselParams | None = None, wind: WindParams | None = None,
+                 current: CurrentParams | None = None,
+                 saturation: SaturationParams | None = None,
+                 plant: PlantParams | None = None, control_period: float = 0.001,
+                 seed: int = 0, xml_path: Path | str | None = None) -> None:
+        self.vessel = vessel or VesselParams()
+        self.wind = wind or WindParams()
+        self.current = current or CurrentParams()
+        self.saturation = saturation or SaturationParams()
+        self.params = plant or PlantParams()
+        self.seed = int(seed)
+        n_sub = control_period / self.params.timestep
+        self.n_sub = int(round(n_sub))
+        if self.n_sub < 1 or abs(n_sub - self.n_sub) > 1e-9:
+            from .validation import ConfigError
+            raise ConfigError("control_period", "must be a whole multiple (≥ 1) of "
+                              f"plant.timestep = {self.params.timestep} s", control_period)
+        self.h = self.n_sub * self.params.timestep
+
+        native.install_callback()
+        self._step = native.step_function()
+        self.model = mujoco.MjModel.from_xml_path(str(_resolve_xml(xml_path)))
+        self.model.opt.timestep = self.params.timestep
+        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        self.data = mujoco.MjData(self.model)
+        self._configure_model()
+        self._qpos = self.data.qpos
+        self._qvel = self.data.qvel
+        self._ctrl = self.data.ctrl
+        self.P = self.pack()
+        self._sig = np.zeros(18)
+        self.gust = 0.0
+        self.k = 0
+        self.reset()
+
+    # ----------------------------------------------------------------- set-up
+    def _configure_model(self) -> None:
+        m = self.model
+        ves = self.vessel
+        names = ("surge_n", "sway_e", "yaw")
+        self._jnt = [m.joint(n).id for n in names]
+        if [m.jnt_dofadr[j] for j in self._jnt] != [0, 1, 2] or m.nv != 3:
+            raise ValueError("the vessel model must have exactly the joints surge_n, sway_e, yaw "
+                             "as dofs 0, 1, 2")
+        body = m.body("hull").id
+        m.body_mass[body] = ves.mass
+        m.body_inertia[body] = [max(ves.Iz_rb, 1.0), max(ves.Iz_rb, 1.0), ves.Iz_rb]
+        mujoco.mj_setConst(m, self.data)
+        K = hydro.mass_shaping(ves.M_array, ves.M_rb_diag)
+        self.K = K
+        lo, hi = self.saturation.bounds()
+        for i, (tau_name, env_name) in enumerate(zip(("tau_X", "tau_Y", "tau_N"),
+                                                     ("env_X", "env_Y", "env_N"))):
+            gear = np.array([K[0, i], K[1, i], 0.0, 0.0, 0.0, K[2, i]]) * CTRL_SCALE
+            for name in (tau_name, env_name):
+                a = m.actuator(name).id
+                m.actuator_gear[a] = gear
+                m.actuator_forcelimited[a] = 0
+            if self.saturation.enabled:
+                a = m.actuator(tau_name).id
+                m.actuator_forcelimited[a] = 1
+                m.actuator_forcerange[a] = [lo[i] / CTRL_SCALE, hi[i] / CTRL_SCALE]
+        self._act_tau = [m.actuator(n).id for n in ("tau_X", "tau_Y", "tau_N")]
+        if self._act_tau != [0, 1, 2] or [m.actuator(n).id for n in ("env_X", "env_Y", "env_N")] \
+                != [3, 4, 5]:
+            raise ValueError("the vessel model must list motors tau_X, tau_Y, tau_N, env_X, "
+                             "env_Y, env_N in that order")
+        if m.nuserdata < 33:
+            raise ValueError("the vessel model needs <size nuserdata=\"33\"/>")
+
+    def pack(self) -> np.ndarray:
+        """The packed parameter vector for compiled code (layout ``P_*``)."""
+        ves, w, c = self.vessel, self.wind, self.current
+        P = np.zeros(P_SIZE)
+        P[P_MODEL] = hydro.MODEL_ID[self.params.model]
+        P[P_M:P_M + 9] = ves.M_array.ravel()
+        P[P_MINV:P_MINV + 9] = np.linalg.inv(ves.M_array).ravel()
+        P[P_D:P_D + 9] = ves.D_array.ravel()
+        lo, hi = self.saturation.bounds()
+        P[P_LO:P_LO + 3] = lo
+        P[P_HI:P_HI + 3] = hi
+        P[P_WIND_ON] = float(w.enabled)
+        P[P_WIND_V], P[P_WIND_DIR] = w.speed, w.direction
+        P[P_GUST_ON], P[P_GUST_SIG], P[P_GUST_T] = float(w.gusts), w.gust_sigma, \
+            w.gust_time_constant
+        P[P_AF], P[P_AL], P[P_LEN] = w.area_front, w.area_lat, ves.length
+        P[P_CDT], P[P_CDLB], P[P_CDLS] = w.cdt, w.cdl_af_bow, w.cdl_af_stern
+        P[P_DELTA], P[P_SL], P[P_RHO] = w.delta, w.s_l, w.rho_air
+        P[P_CUR_V] = c.speed if c.enabled else 0.0
+        P[P_CUR_DIR] = c.direction
+        P[P_H] = self.h
+        # the callback's view of the same numbers (layout in _native/passive.c)
+        u = self.data.userdata
+        u[:] = 0.0
+        u[0] = FT_MAGIC
+        u[1] = P[P_MODEL]
+        u[2], u[3] = P[P_CUR_V], P[P_CUR_DIR]
+        u[4:13] = self.K.ravel()
+        u[13:22] = P[P_M:P_M + 9]
+        u[22:31] = P[P_D:P_D + 9]
+        u[31] = ves.mass
+        u[32] = 1.0
+        return P
+
+    # ----------------------------------------------------------------- state
+    def reset(self, eta0=(-1.0, 149.0, 0.2), eta_dot0=(0.0, 0.0, 0.0)) -> None:
+        """Put the hull at η(0) (NED, m, m, rad) with η̇(0) (m/s, m/s, rad/s); t = 0.
+
+        Defaults: the paper's eq. 35 (also the ``paper`` keyframe of vessel.xml).
+        """
+        eta0 = check_finite_array("eta0", eta0, (3,))
+        eta_dot0 = check_finite_array("eta_dot0", eta_dot0, (3,))
+        mujoco.mj_resetData(self.model, self.data)
+        self.pack()
+        self._qpos[:] = eta0
+        self._qvel[:] = eta_dot0
+        self._ctrl[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        self.gust = 0.0
+        self.k = 0
+        self._sig[:] = 0.0
+        self._sig[0:3] = self.nu
+        self._sig[3:6] = eta_dot0
+
+    @property
+    def t(self) -> float:
+        """Simulated time (s)."""
+        return float(self.data.time)
+
+    @property
+    def eta(self) -> np.ndarray:
+        """η = [n, e, ψ] (NED; m, m, rad), a copy. ψ is not wrapped (it is the hinge angle)."""
+        return self._qpos[:3].copy()
+
+    @property
+    def eta_dot(self) -> np.ndarray:
+        """η̇ = R(ψ) ν (NED; m/s, m/s, rad/s), a copy."""
+        return self._qvel[:3].copy()
+
+    @property
+    def nu(self) -> np.ndarray:
+        """ν = [u, v, r] (body frame; m/s, m/s, rad/s)."""
+        return hydro.ned_to_body(float(self._qpos[2]), self._qvel[:3].copy())
+
+    @property
+    def tau(self) -> np.ndarray:
+        """τ applied by the motors over the last period (body frame; N, N, N·m), after clipping.
+
+        Read from MuJoCo's ``actuator_force`` (× CTRL_SCALE), not recomputed.
+        """
+        return self.data.actuator_force[:3] * CTRL_SCALE
+
+    @property
+    def signals(self) -> dict[str, np.ndarray]:
+        """Signals at the start of the last period: ν, η̇, τ, w_env, wind, D (eq. 8)."""
+        s = self._sig
+        return {"nu": s[0:3].copy(), "eta_dot": s[3:6].copy(), "tau": s[6:9].copy(),
+                "w_env": s[9:12].copy(), "wind": s[12:15].copy(), "D_true": s[15:18].copy()}
+
+    def get_state(self) -> PlantState:
+        return PlantState(self.k, float(self.data.time), self._qpos.copy(), self._qvel.copy(),
+                          self.gust)
+
+    def set_state(self, st: PlantState) -> None:
+        self._qpos[:] = st.qpos
+        self._qvel[:] = st.qvel
+        self.data.time = st.time
+        self.gust = st.gust
+        self.k = st.k
+        mujoco.mj_forward(self.model, self.data)
+
+    # ----------------------------------------------------------------- stepping
+    def step(self, tau_cmd) -> None:
+        """Advance one control period h holding the commanded τ (body frame; N, N, N·m).
+
+        The motors clip it to the (hidden) limits. Raises ``ConfigError`` for a wrong shape
+        or NaN/inf, and ``SimulationError`` on any MuJoCo warning or non-finite state.
+        """
+        cmd = check_finite_array("tau_cmd", tau_cmd, (3,))
+        if plant_pre_step(self.P, self.gust, self._qpos, self._qvel, self._ctrl, cmd,
+                          self._sig) != 0:
+            raise SimulationError(f"tau_cmd {cmd.tolist()} exceeds the plant's control range "
+                                  f"(|τ| ≤ {MAX_CTRL * CTRL_SCALE:.3g})", self.k, self.t)
+        nwarn = self._step(self.model._address, self.data._address, self.n_sub)
+        if nwarn:
+            raise SimulationError(f"MuJoCo warning at t = {self.t:.6g} s: {self.warnings()}",
+                                  self.k, self.t)
+        self.gust = plant_post_step(self.P, self.gust, np.uint64(self.seed), self.k)
+        self.k += 1
+        if not (np.all(np.isfinite(self._qpos)) and np.all(np.isfinite(self._qvel))):
+            raise SimulationError(f"state not finite at t = {self.t:.6g} s", self.k, self.t)
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo's warning counters that are non-zero, by name."""
+        out = {}
+        for i, w in enumerate(self.data.warning):
+            if w.number:
+                out[mujoco.mjtWarning(i).name] = int(w.number)
+        return out
