@@ -1,0 +1,321 @@
+"""Run configuration and the named scenarios, as frozen dataclasses (data, not code).
+
+A ``Config`` fixes everything a run depends on: the scenario's reference, initial state,
+environment, limits, plant model, control period and duration, the controller and both
+controllers' gains, and the seed. Scenarios are named presets of it; any field can be
+overridden with a dotted path (``wind.speed=20``; ``gains.X`` means the selected controller's
+gain X). ``to_dict``/``from_dict`` and ``save_toml``/``load_toml`` round-trip exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from .controller import CONTROLLERS, DOBSMCGains, FTSMCGains
+from .params import CurrentParams, PlantParams, SaturationParams, VesselParams, WindParams
+from .validation import (
+    ConfigError,
+    check_choice,
+    check_finite_array,
+    check_int,
+    check_range,
+)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReferenceParams:
+    """The reference y_d(t) = [c_n + A sin(ωt), c_e + A cos(ωt), ψ_d] of eq. 34 (NED).
+
+    Attributes:
+        radius: A (m), > 0. Paper: 150.
+        omega: ω (rad/s). Paper: 0.0025 (one lap in 2π/ω ≈ 2513 s).
+        heading: ψ_d (rad), constant. Paper: 0.5.
+        center_n, center_e: circle centre (m). Paper: 0, 0.
+    """
+
+    radius: float = 150.0
+    omega: float = 0.0025
+    heading: float = 0.5
+    center_n: float = 0.0
+    center_e: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_range("reference.radius", self.radius, 1e-6, 1e6)
+        check_range("reference.omega", self.omega, -10.0, 10.0)
+        check_range("reference.heading", self.heading, -4 * math.pi, 4 * math.pi)
+        check_range("reference.center_n", self.center_n, -1e7, 1e7)
+        check_range("reference.center_e", self.center_e, -1e7, 1e7)
+
+    def packed(self) -> np.ndarray:
+        return np.array([self.radius, self.omega, self.heading, self.center_n, self.center_e])
+
+
+@dataclass(frozen=True, kw_only=True)
+class Config:
+    """Everything a run depends on. Units SI; frames: η NED, τ body.
+
+    Attributes:
+        scenario: the preset this configuration started from (informative).
+        controller: ``ftsmc`` (the paper's) or ``dobsmc`` (the baseline).
+        duration: simulated time (s), (0, 1e6].
+        control_period: h (s), a multiple of ``plant.timestep``. Default 1 ms.
+        seed: gust noise stream, integer in [0, 2^63).
+        record_every: keep every n-th control step in the result (≥ 1).
+        eta0: η(0) (m, m, rad). Paper eq. 35: [−1, 149, 0.2].
+        eta_dot0: η̇(0) (m/s, m/s, rad/s). Paper: 0; z(0) = η̇(0).
+    """
+
+    scenario: str = "paper-4.2"
+    controller: str = "ftsmc"
+    duration: float = 60.0
+    control_period: float = 0.001
+    seed: int = 0
+    record_every: int = 1
+    eta0: tuple[float, float, float] = (-1.0, 149.0, 0.2)
+    eta_dot0: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    reference: ReferenceParams = field(default_factory=ReferenceParams)
+    vessel: VesselParams = field(default_factory=VesselParams)
+    wind: WindParams = field(default_factory=WindParams)
+    current: CurrentParams = field(default_factory=CurrentParams)
+    saturation: SaturationParams = field(default_factory=SaturationParams)
+    plant: PlantParams = field(default_factory=PlantParams)
+    ftsmc: FTSMCGains = field(default_factory=FTSMCGains)
+    dobsmc: DOBSMCGains = field(default_factory=DOBSMCGains)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.scenario, str) or not self.scenario:
+            raise ConfigError("scenario", "must be a non-empty string", self.scenario)
+        check_choice("controller", self.controller, tuple(CONTROLLERS))
+        check_range("duration", self.duration, 1e-6, 1e6)
+        h = check_range("control_period", self.control_period, 1e-5, 1.0)
+        n = h / self.plant.timestep
+        if round(n) < 1 or abs(n - round(n)) > 1e-9 * max(1.0, n):
+            raise ConfigError("control_period", "must be a whole multiple (≥ 1) of "
+                              f"plant.timestep = {self.plant.timestep} s", h)
+        check_int("seed", self.seed, 0, 2**63 - 1)
+        check_int("record_every", self.record_every, 1, 10**9)
+        e0 = check_finite_array("eta0", self.eta0, (3,))
+        if np.any(np.abs(e0[:2]) > 1e7) or abs(e0[2]) > 4 * math.pi:
+            raise ConfigError("eta0", "positions must be within ±1e7 m and ψ within ±4π rad",
+                              e0.tolist())
+        ed0 = check_finite_array("eta_dot0", self.eta_dot0, (3,))
+        if np.any(np.abs(ed0[:2]) > 100.0) or abs(ed0[2]) > 10.0:
+            raise ConfigError("eta_dot0", "speeds must be within ±100 m/s, yaw rate ±10 rad/s",
+                              ed0.tolist())
+        object.__setattr__(self, "eta0", tuple(float(x) for x in e0))
+        object.__setattr__(self, "eta_dot0", tuple(float(x) for x in ed0))
+        for f in fields(self):
+            v = getattr(self, f.name)
+            t = _resolve_type(f)
+            if is_dataclass(t) and not isinstance(v, t):
+                raise ConfigError(f.name, f"must be a {t.__name__} section", v)
+
+    @property
+    def gains(self) -> FTSMCGains | DOBSMCGains:
+        """The selected controller's gains."""
+        return getattr(self, self.controller)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control steps: round(duration / control_period)."""
+        return max(1, int(round(self.duration / self.control_period)))
+
+
+def _resolve_type(f: dataclasses.Field) -> Any:
+    hints = typing.get_type_hints(Config)
+    return hints.get(f.name, f.type)
+
+
+# ------------------------------------------------------------------ scenarios
+def _paper_41() -> Config:
+    return Config(scenario="paper-4.1", duration=10.0,
+                  saturation=SaturationParams(enabled=False))
+
+
+def _paper_42() -> Config:
+    return Config(scenario="paper-4.2", duration=60.0,
+                  saturation=SaturationParams(enabled=True))
+
+
+def _calm() -> Config:
+    return Config(scenario="calm", duration=10.0, wind=WindParams(enabled=False),
+                  current=CurrentParams(enabled=False),
+                  saturation=SaturationParams(enabled=False))
+
+
+SCENARIOS = {"paper-4.1": _paper_41, "paper-4.2": _paper_42, "calm": _calm}
+SCENARIO_HELP = {
+    "paper-4.1": "case 4.1: no input saturation, wind with gusts and current (10 s)",
+    "paper-4.2": "case 4.2: asymmetric saturation of eq. 38, wind with gusts and current (60 s)",
+    "calm": "no wind, no current, no saturation (10 s)",
+}
+
+
+def scenario(name: str, **overrides: Any) -> Config:
+    """The named scenario (``paper-4.1``, ``paper-4.2``, ``calm``) with dotted overrides."""
+    check_choice("scenario", name, tuple(SCENARIOS))
+    cfg = SCENARIOS[name]()
+    return apply_overrides(cfg, overrides) if overrides else cfg
+
+
+# ------------------------------------------------------------------ dict / TOML
+def to_dict(obj: Any) -> Any:
+    """A plain dict of a (nested) dataclass: tuples become lists; TOML-ready."""
+    if is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in fields(obj)}
+    if isinstance(obj, tuple):
+        return [to_dict(x) for x in obj]
+    return obj
+
+
+def _section_types(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def from_dict(data: dict, cls: type = Config, prefix: str = "") -> Any:
+    """Build ``cls`` from a dict, refusing unknown keys and wrong types with the field name."""
+    if not isinstance(data, dict):
+        raise ConfigError(prefix.rstrip(".") or "config", "must be a table of fields", data)
+    hints = _section_types(cls)
+    names = {f.name for f in fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        path = f"{prefix}{key}"
+        if key not in names:
+            raise ConfigError(path, f"unknown field; allowed: {', '.join(sorted(names))}")
+        t = hints[key]
+        if is_dataclass(t):
+            kwargs[key] = from_dict(value, t, path + ".")
+        else:
+            kwargs[key] = _coerce(path, value, t)
+    try:
+        return cls(**kwargs)
+    except ConfigError:
+        raise
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ConfigError(prefix.rstrip(".") or "config", f"invalid values ({exc})") from None
+
+
+def _coerce(path: str, value: Any, t: Any) -> Any:
+    origin = typing.get_origin(t)
+    if origin is tuple:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return value  # a scalar diagonal gain: the dataclass broadcasts it to 3 entries
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(path, "must be a list", value)
+        return tuple(_coerce(f"{path}[{i}]", v, a) if a is not Ellipsis else v
+                     for i, (v, a) in enumerate(zip(value, _tuple_args(t, len(value)))))
+    if t is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(path, "must be a number", value)
+        return float(value)
+    if t is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(path, "must be an integer", value)
+        return value
+    if t is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(path, "must be true or false", value)
+        return value
+    if t is str:
+        if not isinstance(value, str):
+            raise ConfigError(path, "must be a string", value)
+        return value
+    return value
+
+
+def _tuple_args(t: Any, n: int) -> tuple:
+    args = typing.get_args(t)
+    if len(args) == 2 and args[1] is Ellipsis:
+        return (args[0],) * n
+    if len(args) != n:
+        # wrong length: let the dataclass report the shape
+        return (args[0] if args else float,) * n
+    return args
+
+
+def save_toml(cfg: Config, path: Path | str) -> None:
+    """Write the full resolved configuration (``load_toml`` reads it back identically)."""
+    Path(path).write_text(tomli_w.dumps(to_dict(cfg)))
+
+
+def load_toml(path: Path | str) -> Config:
+    """Read a configuration file; a missing field takes the named scenario's value."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise ConfigError("config", f"cannot read {path}: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("config", f"{path} is not valid TOML: {exc}") from None
+    base = data.get("scenario", "paper-4.2")
+    cfg = scenario(base) if base in SCENARIOS else Config(scenario=str(base))
+    return merge(cfg, data)
+
+
+def merge(cfg: Config, data: dict) -> Config:
+    """``cfg`` with the (nested) fields of ``data`` replaced."""
+    merged = _deep_update(to_dict(cfg), data)
+    return from_dict(merged)
+
+
+def _deep_update(base: dict, upd: dict) -> dict:
+    out = dict(base)
+    for k, v in upd.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _deep_update(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def parse_value(text: str) -> Any:
+    """A command-line value: TOML syntax (``20``, ``true``, ``[1, 2, 3]``, ``"x"``) or a bare
+    string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
+    """Apply dotted-path overrides, e.g. ``{"wind.speed": 20, "gains.p": 7}``.
+
+    ``gains.X`` addresses the selected controller's section (``ftsmc`` or ``dobsmc``);
+    ``controller`` is applied first so that ``gains`` follows it.
+    """
+    items = sorted(overrides.items(), key=lambda kv: kv[0] != "controller")
+    data: dict[str, Any] = {}
+    controller = cfg.controller
+    for key, value in items:
+        if not isinstance(key, str) or not key:
+            raise ConfigError("override", "keys must be dotted field names", key)
+        parts = key.split(".")
+        if parts[0] == "controller":
+            controller = value
+        if parts[0] == "gains":
+            if not isinstance(controller, str) or controller not in CONTROLLERS:
+                raise ConfigError("controller", f"must be one of {', '.join(CONTROLLERS)}",
+                                  controller)
+            parts[0] = controller
+        node = data
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ConfigError(key, "conflicting overrides")
+        node[parts[-1]] = value
+    return merge(cfg, data)
+
+
+__all__ = ["Config", "ReferenceParams", "SCENARIOS", "scenario", "apply_overrides", "merge",
+           "save_toml", "load_toml", "to_dict", "from_dict", "parse_value", "replace"]

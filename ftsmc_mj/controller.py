@@ -1,0 +1,468 @@
+r"""The paper's TSM disturbance observer and finite-time TSM controller, and a DOB-SMC baseline.
+
+Pure numpy (compiled with numba); this module never imports MuJoCo and never sees the
+actuator limits or the environment. A controller gets (t, η, η̇) and the reference
+(y_d, ẏ_d, ÿ_d), keeps its own state (the observer's z), and knows only the paper's M and D
+(through f(x) and g(x) of eq. 33).
+
+Symbols follow ``../shared/paper/READING.md``: ν̂ is the command before saturation (the
+paper's garbled ``^``), ν̂_r = g(x) ν̂ the reference command (``k_r``), sig^a(s) = sign(s)|s|^a
+element-wise, and F(x) = diag(|f_i(x)|) (the proof of Theorem 2 needs F sgn(S) to dominate f).
+
+Choices the paper leaves open, made here:
+
+* **Discretisation.** The controller runs at the control period h (zero-order hold of ν̂);
+  the observer state is advanced by forward Euler, z_{k+1} = z_k + h ż_k, with ż_k of eq. 10
+  evaluated at t_k. (With ż = D̂ + f + ν̂_r, the sgn terms cancel out of z's update.)
+* **The singular term** β1 d(sig^{p1/q1}(S1))/dt = β1 (p1/q1)|S1|^{p1/q1−1} ⊙ Ṡ1 is unbounded
+  as S1_i → 0 with Ṡ1_i ≠ 0. ``singular="paper"`` (default) uses it exactly wherever it is
+  finite and sets it to 0 where S1_i = 0 exactly (its limit along the sliding motion, where
+  Ṡ1 ∝ |S1|^{p1/q1}). ``singular="floor"`` replaces |S1_i| by max(|S1_i|, ``s1_floor``) in the
+  factor, bounding the gain by (p1/q1) s1_floor^{p1/q1−1} (the usual saturated-gain fix of
+  non-singular TSM designs, e.g. Feng, Yu & Man, Automatica 38 (2002) 2159–2167).
+* **Boundary layer.** ``boundary_layer`` φ > 0 replaces sgn(S) by sat(S/φ) (Slotine & Li 1991,
+  §7.3); off (φ = 0) by default, as in the paper.
+* **Heading error** S1[2] = ψ − ψ_d is wrapped to [−π, π) (``hydro.wrap_angle``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numba import njit
+
+from .hydro import design_f_g, ned_to_body, wrap_angle
+from .params import VesselParams
+from .validation import ConfigError, check_choice, check_int, check_nonneg, check_number
+
+DIAG3 = tuple[float, float, float]
+
+KIND_FTSMC = 0
+KIND_DOBSMC = 1
+N_OUT = 15  # tau_cmd, D_hat, S, S1, S2  (3 each)
+
+
+def _diag(field: str, value) -> DIAG3:
+    """A positive diagonal gain given as a scalar or three numbers."""
+    vals = [value] * 3 if np.ndim(value) == 0 else list(np.asarray(value, dtype=object).ravel())
+    if len(vals) != 3:
+        raise ConfigError(field, "must be a positive number or 3 positive numbers (diagonal)",
+                          value)
+    out = []
+    for i, v in enumerate(vals):
+        x = check_number(f"{field}[{i}]", v)
+        if x <= 0.0 or x > 1e12:
+            raise ConfigError(field, "diagonal entries must be in (0, 1e12]", value)
+        out.append(x)
+    return tuple(out)  # type: ignore[return-value]
+
+
+def _odd_ratio(pname: str, qname: str, p, q) -> tuple[int, int]:
+    p = check_int(pname, p, 1, 999)
+    q = check_int(qname, q, 1, 999)
+    if not p < q:
+        raise ConfigError(f"{pname}, {qname}", f"need 0 < {pname} < {qname}", (p, q))
+    if p % 2 == 0 or q % 2 == 0:
+        raise ConfigError(f"{pname}, {qname}", "must both be odd (the real root of an odd "
+                          "ratio keeps the sign)", (p, q))
+    return p, q
+
+
+@dataclass(frozen=True, kw_only=True)
+class FTSMCGains:
+    """Gains of the TSM-DO (eq. 9–13) and the FTSMC (eq. 20–23); defaults are eq. 37.
+
+    Diagonal gains may be given as one number (times I₃) or three. All > 0.
+
+    Attributes:
+        K, beta, eps: observer gains K, β, ε of eq. 10/12 (1/s, m/s², (m/s)^{1−p/q}/s).
+        p, q: observer exponent p/q, odd, 0 < p < q.
+        alpha1, beta1: surface gains α1, β1 of eq. 20.
+        delta, mu: reaching gains δ, μ of eq. 23.
+        p1, q1, p2, q2: surface and reaching exponents, odd, 0 < p < q.
+        singular: treatment of the singular term (module docstring): ``paper`` or ``floor``.
+        s1_floor: the floor of ``singular="floor"`` (m or rad), > 0.
+        boundary_layer: φ of sat(S/φ) replacing sgn(S) (m/s); 0 = off (the paper).
+    """
+
+    K: DIAG3 = (1.0, 1.0, 1.0)
+    beta: DIAG3 = (0.02, 0.02, 0.02)
+    eps: DIAG3 = (0.25, 0.25, 0.25)
+    p: int = 5
+    q: int = 9
+    alpha1: DIAG3 = (37.0, 37.0, 37.0)
+    beta1: DIAG3 = (0.5, 0.5, 0.5)
+    delta: DIAG3 = (60.0, 60.0, 60.0)
+    mu: DIAG3 = (0.8, 0.8, 0.8)
+    p1: int = 5
+    q1: int = 7
+    p2: int = 5
+    q2: int = 7
+    singular: str = "paper"
+    s1_floor: float = 1e-6
+    boundary_layer: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("K", "beta", "eps", "alpha1", "beta1", "delta", "mu"):
+            object.__setattr__(self, name, _diag(f"gains.{name}", getattr(self, name)))
+        _odd_ratio("gains.p", "gains.q", self.p, self.q)
+        _odd_ratio("gains.p1", "gains.q1", self.p1, self.q1)
+        _odd_ratio("gains.p2", "gains.q2", self.p2, self.q2)
+        check_choice("gains.singular", self.singular, ("paper", "floor"))
+        f = check_number("gains.s1_floor", self.s1_floor)
+        if not 0.0 < f <= 1.0:
+            raise ConfigError("gains.s1_floor", "must be in (0, 1]", self.s1_floor)
+        b = check_nonneg("gains.boundary_layer", self.boundary_layer)
+        if b > 1e3:
+            raise ConfigError("gains.boundary_layer", "must be in [0, 1e3]", b)
+
+
+@dataclass(frozen=True, kw_only=True)
+class DOBSMCGains:
+    """Gains of the DOB-SMC baseline (``DOBSMC``). Defaults chosen against eq. 37:
+
+    Attributes:
+        lam: slope λ of the linear surface s = Ṡ1 + λ S1 (1/s); = α1 = 37, the FTSMC's
+            linear surface gain.
+        L: observer gain (bandwidth, 1/s) of the nonlinear disturbance observer; = K = 1,
+            the linear gain (bandwidth) of the paper's TSM-DO.
+        k: linear reaching gain (1/s); = δ = 60.
+        eta: switching gain of the reaching law (m/s²); = μ = 0.8, the magnitude of the
+            FTSMC's nonlinear reaching term μ sig^{p2/q2}(S2) at |S2| = 1.
+        boundary_layer: φ of sat(s/φ) replacing sgn(s); 0 = off (a plain switching law).
+    """
+
+    lam: DIAG3 = (37.0, 37.0, 37.0)
+    L: DIAG3 = (1.0, 1.0, 1.0)
+    k: DIAG3 = (60.0, 60.0, 60.0)
+    eta: DIAG3 = (0.8, 0.8, 0.8)
+    boundary_layer: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("lam", "L", "k", "eta"):
+            object.__setattr__(self, name, _diag(f"gains.{name}", getattr(self, name)))
+        b = check_nonneg("gains.boundary_layer", self.boundary_layer)
+        if b > 1e3:
+            raise ConfigError("gains.boundary_layer", "must be in [0, 1e3]", b)
+
+
+# ------------------------------------------------------------------ compiled kernels
+@njit(cache=True)
+def sig(s: float, a: float) -> float:
+    """sig^a(s) = sign(s)|s|^a (element-wise power of READING.md)."""
+    if s > 0.0:
+        return s**a
+    if s < 0.0:
+        return -((-s) ** a)
+    return 0.0
+
+
+@njit(cache=True)
+def _switch(s: float, phi: float) -> float:
+    """sgn(s), or sat(s/φ) when a boundary layer φ > 0 is set."""
+    if phi > 0.0:
+        x = s / phi
+        return 1.0 if x > 1.0 else (-1.0 if x < -1.0 else x)
+    return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+
+
+# packed FTSMC parameter layout
+F_K, F_BETA, F_EPS, F_A1, F_B1, F_DELTA, F_MU = 0, 3, 6, 9, 12, 15, 18
+F_PQ, F_PQ1, F_PQ2, F_SING, F_FLOOR, F_PHI = 21, 22, 23, 24, 25, 26
+F_MINV, F_D, F_M = 27, 36, 45
+F_SIZE = 54
+
+
+@njit(cache=True)
+def ftsmc_kernel(P: np.ndarray, z: np.ndarray, eta: np.ndarray, eta_dot: np.ndarray,
+                 yd: np.ndarray, yd_dot: np.ndarray, yd_ddot: np.ndarray, h: float,
+                 out: np.ndarray) -> None:
+    r"""One control period of the TSM-DO + FTSMC (eq. 9–12, 18–24; as eq. 36 and 39).
+
+    .. math::
+        S = z − x_2 \;(9), \quad
+        \hat D = −K S − β\,\mathrm{sgn}(S) − ε\,\mathrm{sig}^{p/q}(S) − F(x)\,\mathrm{sgn}(S)
+                 − f(x) \;(12),\\
+        S_1 = x_1 − y_d \;(18), \quad
+        S_2 = \dot S_1 + α_1 S_1 + β_1 \mathrm{sig}^{p_1/q_1}(S_1) + S \;(20),\\
+        \hat ν_r = −f(x) + \ddot y_d − α_1 \dot S_1 − β_1 \tfrac{d}{dt}\mathrm{sig}^{p_1/q_1}(S_1)
+                   − \hat D − δ S_2 − μ\,\mathrm{sig}^{p_2/q_2}(S_2) \;(23),\\
+        \hat ν = g(x)^{-1} \hat ν_r = M R(ψ)^T \hat ν_r \;(7, 24, 39), \quad
+        \dot z = −K S − β\,\mathrm{sgn}(S) − ε\,\mathrm{sig}^{p/q}(S) − F(x)\,\mathrm{sgn}(S)
+                 + \hat ν_r \;(10).
+
+    x1 = η (NED), x2 = η̇; F(x) = diag(|f_i(x)|). Writes ν̂ (body frame; N, N, N·m), D̂
+    (m/s², m/s², rad/s²), S, S1, S2 into ``out`` (15,) and advances z in place (Euler).
+    """
+    psi = eta[2]
+    nu = ned_to_body(psi, eta_dot)
+    Minv = P[F_MINV:F_MINV + 9].reshape(3, 3)
+    D = P[F_D:F_D + 9].reshape(3, 3)
+    M = P[F_M:F_M + 9].reshape(3, 3)
+    f, g = design_f_g(Minv, D, psi, nu)
+    phi = P[F_PHI]
+    pq, pq1, pq2 = P[F_PQ], P[F_PQ1], P[F_PQ2]
+    nur = np.empty(3)
+    dhat = np.empty(3)
+    zdot = np.empty(3)
+    for i in range(3):
+        S = z[i] - eta_dot[i]                                            # (9)
+        sw = _switch(S, phi)
+        obs = (-P[F_K + i] * S - P[F_BETA + i] * sw - P[F_EPS + i] * sig(S, pq)
+               - abs(f[i]) * sw)
+        dhat[i] = obs - f[i]                                             # (12)
+        e = eta[i] - yd[i]
+        if i == 2:
+            e = wrap_angle(e)
+        S1 = e                                                           # (18)
+        S1d = eta_dot[i] - yd_dot[i]                                     # (19)
+        S2 = S1d + P[F_A1 + i] * S1 + P[F_B1 + i] * sig(S1, pq1) + S     # (20)
+        a = abs(S1)
+        if P[F_SING] != 0.0 and a < P[F_FLOOR]:
+            a = P[F_FLOOR]
+        dsig = 0.0 if a == 0.0 else pq1 * a ** (pq1 - 1.0) * S1d
+        nur[i] = (-f[i] + yd_ddot[i] - P[F_A1 + i] * S1d - P[F_B1 + i] * dsig - dhat[i]
+                  - P[F_DELTA + i] * S2 - P[F_MU + i] * sig(S2, pq2))     # (23)
+        zdot[i] = obs + nur[i]                                           # (10)
+        out[6 + i] = S
+        out[9 + i] = S1
+        out[12 + i] = S2
+    # ν̂ = g⁻¹ ν̂_r = M R(ψ)ᵀ ν̂_r   (g = R M⁻¹)
+    tau = M @ ned_to_body(psi, nur)
+    for i in range(3):
+        out[i] = tau[i]
+        out[3 + i] = dhat[i]
+        z[i] += h * zdot[i]
+
+
+# packed DOB-SMC parameter layout
+B_LAM, B_L, B_K, B_ETA, B_PHI, B_MINV, B_D, B_M = 0, 3, 6, 9, 12, 13, 22, 31
+B_SIZE = 40
+
+
+@njit(cache=True)
+def dobsmc_kernel(P: np.ndarray, zeta: np.ndarray, eta: np.ndarray, eta_dot: np.ndarray,
+                  yd: np.ndarray, yd_dot: np.ndarray, yd_ddot: np.ndarray, h: float,
+                  out: np.ndarray) -> None:
+    r"""One control period of the DOB-SMC baseline (module ``DOBSMC``).
+
+    Nonlinear disturbance observer (Chen, Ballance, Gawthrop & O'Reilly, IEEE TIE 47 (2000)
+    932–938) for ẋ2 = f + ν̂_r + D, with the internal state ζ:
+
+    .. math:: \hat D = ζ + L x_2, \qquad \dot ζ = −L(ζ + L x_2 + f(x) + \hat ν_r),
+
+    so that \dot{\hat D} = L (D − \hat D). Linear sliding surface and switching reaching law
+    (Gao & Hung, IEEE TIE 40 (1993) 45–55), as in DOB-based SMC (Yang, Li & Yu, IEEE TIE 60
+    (2013) 160–169):
+
+    .. math:: s = \dot S_1 + λ S_1, \qquad
+              \hat ν_r = −f(x) + \ddot y_d − λ \dot S_1 − \hat D − k s − η\,\mathrm{sgn}(s),
+
+    ν̂ = g(x)⁻¹ ν̂_r. Writes ν̂, D̂, S1 and s (in the S2 slot) into ``out``; the S slot (the
+    TSM-DO's estimation error) has no counterpart here and is 0. The state is ζ (Euler).
+    """
+    psi = eta[2]
+    nu = ned_to_body(psi, eta_dot)
+    Minv = P[B_MINV:B_MINV + 9].reshape(3, 3)
+    D = P[B_D:B_D + 9].reshape(3, 3)
+    M = P[B_M:B_M + 9].reshape(3, 3)
+    f, g = design_f_g(Minv, D, psi, nu)
+    phi = P[B_PHI]
+    nur = np.empty(3)
+    dhat = np.empty(3)
+    for i in range(3):
+        L = P[B_L + i]
+        dhat[i] = zeta[i] + L * eta_dot[i]
+        e = eta[i] - yd[i]
+        if i == 2:
+            e = wrap_angle(e)
+        S1d = eta_dot[i] - yd_dot[i]
+        s = S1d + P[B_LAM + i] * e
+        nur[i] = (-f[i] + yd_ddot[i] - P[B_LAM + i] * S1d - dhat[i] - P[B_K + i] * s
+                  - P[B_ETA + i] * _switch(s, phi))
+        out[6 + i] = 0.0
+        out[9 + i] = e
+        out[12 + i] = s
+    tau = M @ ned_to_body(psi, nur)
+    for i in range(3):
+        L = P[B_L + i]
+        out[i] = tau[i]
+        out[3 + i] = dhat[i]
+        zeta[i] += h * (-L * (zeta[i] + L * eta_dot[i] + f[i] + nur[i]))
+
+
+@njit(cache=True)
+def controller_kernel(kind: int, P: np.ndarray, state: np.ndarray, eta: np.ndarray,
+                      eta_dot: np.ndarray, yd: np.ndarray, yd_dot: np.ndarray,
+                      yd_ddot: np.ndarray, h: float, out: np.ndarray) -> None:
+    """Dispatch to the kernel of controller ``kind`` (compiled code has no virtual calls)."""
+    if kind == KIND_FTSMC:
+        ftsmc_kernel(P, state, eta, eta_dot, yd, yd_dot, yd_ddot, h, out)
+    else:
+        dobsmc_kernel(P, state, eta, eta_dot, yd, yd_dot, yd_ddot, h, out)
+
+
+# ------------------------------------------------------------------ Python API
+@dataclass(frozen=True)
+class ControlOutput:
+    """One control period's output. Body frame for ``tau_cmd`` (N, N, N·m); NED for the rest."""
+
+    tau_cmd: np.ndarray
+    D_hat: np.ndarray
+    S: np.ndarray
+    S1: np.ndarray
+    S2: np.ndarray
+
+
+def _model_arrays(vessel: VesselParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    M = vessel.M_array
+    return np.linalg.inv(M).ravel(), vessel.D_array.ravel(), M.ravel()
+
+
+class Controller:
+    """Common interface: ``reset(eta_dot0)``, ``compute(eta, eta_dot, yd, yd_dot, yd_ddot, h)``.
+
+    ``kind``, ``P`` (packed gains and model) and ``state`` are what compiled loops use.
+    """
+
+    name = "controller"
+    kind = -1
+
+    def __init__(self) -> None:
+        self.P = np.zeros(0)
+        self.state = np.zeros(3)
+        self._out = np.zeros(N_OUT)
+
+    def reset(self, eta_dot0=(0.0, 0.0, 0.0)) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def compute(self, eta, eta_dot, yd, yd_dot, yd_ddot, h: float) -> ControlOutput:
+        """ν̂ for the state (η, η̇) (NED) and reference; advances the internal state by h (s)."""
+        args = [np.ascontiguousarray(x, dtype=float) for x in (eta, eta_dot, yd, yd_dot, yd_ddot)]
+        for name, a in zip(("eta", "eta_dot", "yd", "yd_dot", "yd_ddot"), args):
+            if a.shape != (3,) or not np.all(np.isfinite(a)):
+                raise ConfigError(name, "must be 3 finite numbers", a.tolist())
+        controller_kernel(self.kind, self.P, self.state, *args, float(h), self._out)
+        o = self._out
+        return ControlOutput(o[0:3].copy(), o[3:6].copy(), o[6:9].copy(), o[9:12].copy(),
+                             o[12:15].copy())
+
+
+class FTSMC(Controller):
+    """The paper's controller: TSM disturbance observer (eq. 9–12) + FTSMC (eq. 18–24).
+
+    Args:
+        gains: eq. 37 by default.
+        vessel: where M and D (eq. 31) come from — the controller's model, eq. 33. Only M and
+            D are read; the controller never learns the actuator limits or the environment.
+    """
+
+    name = "ftsmc"
+    kind = KIND_FTSMC
+
+    def __init__(self, gains: FTSMCGains | None = None,
+                 vessel: VesselParams | None = None) -> None:
+        super().__init__()
+        self.gains = gains or FTSMCGains()
+        g = self.gains
+        Minv, D, M = _model_arrays(vessel or VesselParams())
+        P = np.zeros(F_SIZE)
+        P[F_K:F_K + 3], P[F_BETA:F_BETA + 3], P[F_EPS:F_EPS + 3] = g.K, g.beta, g.eps
+        P[F_A1:F_A1 + 3], P[F_B1:F_B1 + 3] = g.alpha1, g.beta1
+        P[F_DELTA:F_DELTA + 3], P[F_MU:F_MU + 3] = g.delta, g.mu
+        P[F_PQ], P[F_PQ1], P[F_PQ2] = g.p / g.q, g.p1 / g.q1, g.p2 / g.q2
+        P[F_SING] = 0.0 if g.singular == "paper" else 1.0
+        P[F_FLOOR], P[F_PHI] = g.s1_floor, g.boundary_layer
+        P[F_MINV:F_MINV + 9], P[F_D:F_D + 9], P[F_M:F_M + 9] = Minv, D, M
+        self.P = P
+        self.reset()
+
+    def reset(self, eta_dot0=(0.0, 0.0, 0.0)) -> None:
+        """z(0) = x2(0) = η̇(0) (eq. 35), so S(0) = 0."""
+        self.state = np.array(eta_dot0, dtype=float).copy()
+
+
+class DOBSMC(Controller):
+    r"""Baseline standing in for the paper's ref. [48]: DOB-based sliding mode control.
+
+    The paper does not give [48]'s law or gains. This is the standard form (``dobsmc_kernel``):
+    Chen et al. (2000)'s nonlinear disturbance observer, a linear surface s = Ṡ1 + λS1, and the
+    reaching law ṡ = −k s − η sgn(s) of Gao & Hung (1993), with the same model f, g and the
+    same interface as ``FTSMC``. Gains (``DOBSMCGains``): the same surface slope (λ = α1),
+    observer bandwidth (L = K), linear reaching gain (k = δ) and switching magnitude (η = μ)
+    as the FTSMC, so the two differ only in their structure (terminal vs linear terms, TSM vs
+    linear observer).
+    """
+
+    name = "dobsmc"
+    kind = KIND_DOBSMC
+
+    def __init__(self, gains: DOBSMCGains | None = None,
+                 vessel: VesselParams | None = None) -> None:
+        super().__init__()
+        self.gains = gains or DOBSMCGains()
+        g = self.gains
+        Minv, D, M = _model_arrays(vessel or VesselParams())
+        P = np.zeros(B_SIZE)
+        P[B_LAM:B_LAM + 3], P[B_L:B_L + 3], P[B_K:B_K + 3], P[B_ETA:B_ETA + 3] = \
+            g.lam, g.L, g.k, g.eta
+        P[B_PHI] = g.boundary_layer
+        P[B_MINV:B_MINV + 9], P[B_D:B_D + 9], P[B_M:B_M + 9] = Minv, D, M
+        self.P = P
+        self.reset()
+
+    def reset(self, eta_dot0=(0.0, 0.0, 0.0)) -> None:
+        """ζ(0) = −L η̇(0), so D̂(0) = 0."""
+        L = np.array(self.gains.L)
+        self.state = -L * np.array(eta_dot0, dtype=float)
+
+
+CONTROLLERS = {"ftsmc": (FTSMC, FTSMCGains), "dobsmc": (DOBSMC, DOBSMCGains)}
+
+
+def make_controller(name: str, gains: dict | None = None,
+                    vessel: VesselParams | None = None) -> Controller:
+    """A controller by name (``ftsmc`` or ``dobsmc``) with gains given as a dict."""
+    check_choice("controller", name, tuple(CONTROLLERS))
+    cls, gcls = CONTROLLERS[name]
+    allowed = {f.name for f in fields(gcls)}
+    unknown = set(gains or {}) - allowed
+    if unknown:
+        raise ConfigError(f"gains.{sorted(unknown)[0]}",
+                          f"unknown gain for {name}; allowed: {', '.join(sorted(allowed))}")
+    return cls(gcls(**(gains or {})), vessel)
+
+
+# ------------------------------------------------------------------ settling-time bounds
+def lemma1_time(alpha: float, lam: float, gamma: float, V0: float) -> float:
+    r"""Lemma 1 (eq. 6, with the minus sign of READING.md): for V̇ ≤ −αV − λV^γ, 0 < γ < 1,
+
+    .. math:: t_s ≤ \frac{1}{α(1−γ)} \ln \frac{α V_0^{1−γ} + λ}{λ}.
+    """
+    if V0 <= 0.0:
+        return 0.0
+    return 1.0 / (alpha * (1.0 - gamma)) * math.log((alpha * V0 ** (1.0 - gamma) + lam) / lam)
+
+
+def settling_bounds(gains: FTSMCGains, S0, S2_0, constant: str = "paper") -> tuple[float, float]:
+    r"""t1 (eq. 17) and t2 (eq. 28) for the initial S(0) and S2(0).
+
+    Eq. 16/27 give V̇ ≤ −2λ_min V − c λ_min(·) V^{(p+q)/2q}. The paper's eq. 17 and 28 use
+    c = 2^{(p+q)/q} (``constant="paper"``). The inequality Σ|S_i|^{a} ≥ (Σ S_i²)^{a/2} for
+    a = (p+q)/q ∈ (1, 2) only gives c = 2^{(p+q)/2q} (``constant="corrected"``), the constant
+    eq. 27 itself writes; with it the bound is larger.
+    """
+    check_choice("constant", constant, ("paper", "corrected"))
+
+    def one(Kmin, emin, p, q, V0):
+        gamma = (p + q) / (2.0 * q)
+        c = 2.0 ** ((p + q) / q) if constant == "paper" else 2.0 ** ((p + q) / (2.0 * q))
+        return lemma1_time(2.0 * Kmin, c * emin, gamma, V0)
+
+    S0 = np.asarray(S0, dtype=float)
+    S2_0 = np.asarray(S2_0, dtype=float)
+    t1 = one(min(gains.K), min(gains.eps), gains.p, gains.q, 0.5 * float(S0 @ S0))
+    t2 = one(min(gains.delta), min(gains.mu), gains.p2, gains.q2, 0.5 * float(S2_0 @ S2_0))
+    return t1, t2

@@ -1,0 +1,312 @@
+r"""The closed loop: plant + controller + reference + recording, one compiled loop per chunk.
+
+``Simulation`` is the stateful object (the viewer and scripts drive it with ``advance``);
+``run(cfg)`` runs a whole configuration and returns a ``Result``. Row k of every array is the
+state at t_k = k h and the control computed from it, held over [t_k, t_{k+1}).
+
+Result arrays (names and units are public API; all (N, 3) but ``t`` (N,)):
+
+========== ===================================================== ======================
+name       meaning                                               frame, units
+========== ===================================================== ======================
+t          time t_k                                              s
+eta        η = [n, e, ψ]                                         NED; m, m, rad
+nu         ν = [u, v, r]                                         body; m/s, m/s, rad/s
+eta_dot    η̇ = R(ψ)ν                                             NED; m/s, m/s, rad/s
+eta_d      y_d (eq. 34), ``eta_d_dot``, ``eta_d_ddot``           NED; m, m/s, m/s² (rad…)
+z          observer state z (FTSMC; ζ for the DOB-SMC)           NED; m/s (rad/s)
+S          z − η̇ (eq. 9)                                        NED; m/s (rad/s)
+S1, S2     tracking error (eq. 18), sliding surface (eq. 20)     NED; m (rad), m/s
+D_hat      D̂ (eq. 12)                                           NED; m/s², rad/s²
+D_true     the plant's augmented disturbance D (eq. 8)           NED; m/s², rad/s²
+tau_cmd    ν̂, the command before saturation                      body; N, N, N·m
+tau        τ applied by the motors                               body; N, N, N·m
+w_env      environmental generalised force                       body; N, N, N·m
+========== ===================================================== ======================
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from . import native
+from .hydro import wrap_angle
+from .config import Config
+from .controller import N_OUT, Controller, controller_kernel, make_controller, settling_bounds
+from .plant import Plant, plant_post_step, plant_pre_step
+from .validation import SimulationError
+
+CHANNELS = ("eta", "nu", "eta_dot", "eta_d", "eta_d_dot", "eta_d_ddot", "z", "S", "S1", "S2",
+            "D_hat", "D_true", "tau_cmd", "tau", "w_env")
+COL = {name: 1 + 3 * i for i, name in enumerate(CHANNELS)}
+N_COLS = 1 + 3 * len(CHANNELS)
+# _run_chunk writes these columns by number (numba cannot read a global dict)
+assert COL["z"] == 19 and COL["w_env"] == 43 and N_COLS == 46
+
+STATUS_OK, STATUS_BAD_CMD, STATUS_WARNING, STATUS_NONFINITE, STATUS_BOUND = 0, 1, 2, 3, 4
+STATUS_TEXT = {
+    STATUS_BAD_CMD: "the commanded τ is not finite or beyond the plant's control range "
+                    "(|τ| ≤ 1.05e15)",
+    STATUS_WARNING: "MuJoCo raised a warning",
+    STATUS_NONFINITE: "the state became NaN or inf",
+    STATUS_BOUND: "the state left the physical bounds (|n|, |e| ≤ 1e7 m, "
+                  "|u|, |v| ≤ 100 m/s, |r| ≤ 10 rad/s)",
+}
+
+
+@njit(cache=True)
+def reference(R: np.ndarray, t: float, yd: np.ndarray, yd_dot: np.ndarray,
+              yd_ddot: np.ndarray) -> None:
+    """y_d(t) of eq. 34 and its derivatives: [c_n + A sin ωt, c_e + A cos ωt, ψ_d] (NED)."""
+    A, w = R[0], R[1]
+    s, c = math.sin(w * t), math.cos(w * t)
+    yd[0] = R[3] + A * s
+    yd[1] = R[4] + A * c
+    yd[2] = R[2]
+    yd_dot[0] = A * w * c
+    yd_dot[1] = -A * w * s
+    yd_dot[2] = 0.0
+    yd_ddot[0] = -A * w * w * s
+    yd_ddot[1] = -A * w * w * c
+    yd_ddot[2] = 0.0
+
+
+@njit(cache=True)
+def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, P, env, seed, kind, CP, cstate,
+               RP, h, k0, nsteps, rec, rec_every, last):
+    """Run ``nsteps`` control periods from step ``k0``; returns (steps done, status).
+
+    ``env[0]`` is the gust speed (in/out). Rows with k % rec_every == 0 go to ``rec`` at row
+    k // rec_every; ``last`` always receives the newest row.
+    """
+    yd = np.empty(3)
+    yd1 = np.empty(3)
+    yd2 = np.empty(3)
+    cout = np.empty(N_OUT)
+    pout = np.empty(18)
+    eta = np.empty(3)
+    eta_dot = np.empty(3)
+    for j in range(nsteps):
+        k = k0 + j
+        t = k * h
+        for i in range(3):
+            eta[i] = qpos[i]
+            eta_dot[i] = qvel[i]
+        reference(RP, t, yd, yd1, yd2)
+        last[19:22] = cstate[:3]  # z at t_k, before the controller advances it
+        controller_kernel(kind, CP, cstate, eta, eta_dot, yd, yd1, yd2, h, cout)
+        if plant_pre_step(P, env[0], qpos, qvel, ctrl, cout[0:3], pout) != 0:
+            return j, STATUS_BAD_CMD
+        last[0] = t
+        last[1:4] = eta
+        last[4:7] = pout[0:3]
+        last[7:10] = eta_dot
+        last[10:13] = yd
+        last[13:16] = yd1
+        last[16:19] = yd2
+        last[22:25] = cout[6:9]
+        last[25:28] = cout[9:12]
+        last[28:31] = cout[12:15]
+        last[31:34] = cout[3:6]
+        last[34:37] = pout[15:18]
+        last[37:40] = cout[0:3]
+        last[40:43] = pout[6:9]
+        last[43:46] = pout[9:12]
+        if k % rec_every == 0:
+            rec[k // rec_every, :] = last
+        if stepf(mptr, dptr, nsub) != 0:
+            return j + 1, STATUS_WARNING
+        env[0] = plant_post_step(P, env[0], seed, k)
+        for i in range(3):
+            if not (math.isfinite(qpos[i]) and math.isfinite(qvel[i])):
+                return j + 1, STATUS_NONFINITE
+        if (abs(qpos[0]) > 1e7 or abs(qpos[1]) > 1e7 or abs(qvel[0]) > 100.0
+                or abs(qvel[1]) > 100.0 or abs(qvel[2]) > 10.0):
+            return j + 1, STATUS_BOUND
+    return nsteps, STATUS_OK
+
+
+@dataclass
+class Result:
+    """A closed-loop run: the arrays of the module table, the config, and metadata."""
+
+    config: Config
+    data: np.ndarray  # (N, N_COLS) rows as recorded
+    controller: str
+    status: int = STATUS_OK
+    message: str = ""
+    wall_time: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.data[:, 0]
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        if name in COL:
+            c = COL[name]
+            return self.data[:, c:c + 3]
+        raise AttributeError(name)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every array by its public name (views)."""
+        out = {"t": self.t}
+        out.update({name: getattr(self, name) for name in CHANNELS})
+        return out
+
+    @property
+    def complete(self) -> bool:
+        return self.status == STATUS_OK
+
+
+class Simulation:
+    """A plant, a controller and a reference, advanced together.
+
+    Args:
+        cfg: the configuration (``config.scenario(...)``).
+        controller: a controller object; by default the one ``cfg.controller`` names, with
+            ``cfg``'s gains and the paper's M and D.
+    """
+
+    def __init__(self, cfg: Config, controller: Controller | None = None) -> None:
+        self.cfg = cfg
+        self.plant = Plant(vessel=cfg.vessel, wind=cfg.wind, current=cfg.current,
+                           saturation=cfg.saturation, plant=cfg.plant,
+                           control_period=cfg.control_period, seed=cfg.seed)
+        if controller is None:
+            controller = make_controller(cfg.controller, _gains_dict(cfg), cfg.vessel)
+        self.controller = controller
+        self._step = native.step_function()
+        self._RP = cfg.reference.packed()
+        self.last = np.zeros(N_COLS)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to t = 0 with the configuration's initial state."""
+        self.plant.reset(self.cfg.eta0, self.cfg.eta_dot0)
+        self.controller.reset(self.cfg.eta_dot0)
+        self._env = np.zeros(1)
+        self.k = 0
+        self.status = STATUS_OK
+        self.last[:] = 0.0
+
+    @property
+    def t(self) -> float:
+        """Simulated time t_k = k h (s)."""
+        return self.k * self.plant.h
+
+    @property
+    def h(self) -> float:
+        return self.plant.h
+
+    def row(self, name: str) -> np.ndarray:
+        """The newest recorded value of channel ``name`` (a copy)."""
+        if name == "t":
+            return self.last[:1].copy()
+        c = COL[name]
+        return self.last[c:c + 3].copy()
+
+    def advance(self, nsteps: int, rec: np.ndarray | None = None, rec_every: int = 1,
+                ) -> int:
+        """Run ``nsteps`` control periods. Rows go to ``rec`` (indexed by k // rec_every).
+
+        Raises ``SimulationError`` (with ``.step``) when the run goes numerically wrong; the
+        rows before that step are in ``rec``.
+        """
+        if self.status != STATUS_OK:
+            raise SimulationError("the simulation stopped earlier; reset() it", self.k, self.t)
+        if rec is None:
+            rec = np.empty((0, N_COLS))
+            rec_every = 1 << 62
+        pl = self.plant
+        done, status = _run_chunk(self._step, pl.model._address, pl.data._address, pl.n_sub,
+                                  pl.data.qpos, pl.data.qvel, pl.data.ctrl, pl.P, self._env,
+                                  np.uint64(pl.seed), self.controller.kind, self.controller.P,
+                                  self.controller.state, self._RP, pl.h, self.k, int(nsteps),
+                                  rec, rec_every, self.last)
+        self.k += done
+        pl.k = self.k
+        pl.gust = float(self._env[0])
+        if status != STATUS_OK:
+            self.status = status
+            what = STATUS_TEXT[status]
+            if status == STATUS_WARNING:
+                what += f" ({pl.warnings()})"
+            raise SimulationError(f"run stopped at step {self.k} (t = {self.t:.6g} s): {what}",
+                                  self.k, self.t)
+        return done
+
+    def get_state(self) -> dict:
+        """A snapshot to continue bit for bit (``set_state``)."""
+        return {"k": self.k, "plant": self.plant.get_state(), "ctl": self.controller.state.copy(),
+                "env": self._env.copy(), "last": self.last.copy()}
+
+    def set_state(self, st: dict) -> None:
+        self.k = st["k"]
+        self.plant.set_state(st["plant"])
+        self.controller.state[:] = st["ctl"]
+        self._env[:] = st["env"]
+        self.last[:] = st["last"]
+        self.status = STATUS_OK
+
+
+def _gains_dict(cfg: Config) -> dict:
+    from .config import to_dict
+    return to_dict(cfg.gains)
+
+
+def run(cfg: Config, controller: Controller | None = None, *, chunk: int = 20000,
+        progress: Callable[[int, int], None] | None = None) -> Result:
+    """Run ``cfg`` to its duration and return the ``Result``.
+
+    On a numerical failure the result holds the rows up to the failing step, with ``status``
+    and ``message`` set (no exception): callers decide whether to raise
+    (``Result.raise_for_status``). ``KeyboardInterrupt`` between chunks returns what was done.
+    """
+    sim = Simulation(cfg, controller)
+    n = cfg.n_steps
+    every = cfg.record_every
+    rec = np.zeros(((n + every - 1) // every, N_COLS))
+    t0 = _time.perf_counter()
+    status, message = STATUS_OK, ""
+    try:
+        while sim.k < n:
+            sim.advance(min(chunk, n - sim.k), rec, every)
+            if progress is not None:
+                progress(sim.k, n)
+    except SimulationError as exc:
+        status, message = sim.status, str(exc)
+    except KeyboardInterrupt:
+        status, message = -1, f"interrupted at step {sim.k} (t = {sim.t:.6g} s)"
+    rows = (sim.k + every - 1) // every
+    res = Result(config=cfg, data=rec[:rows], controller=sim.controller.name, status=status,
+                 message=message, wall_time=_time.perf_counter() - t0)
+    res.extra["settling_bounds"] = bounds_for(cfg)
+    return res
+
+
+def bounds_for(cfg: Config) -> dict[str, float]:
+    """t1 (eq. 17) and t2 (eq. 28) from the gains and the initial state, both constants."""
+    from .controller import FTSMCGains
+    g = cfg.ftsmc
+    assert isinstance(g, FTSMCGains)
+    e = np.array(cfg.eta0)
+    ed = np.array(cfg.eta_dot0)
+    R = cfg.reference.packed()
+    yd, yd1, yd2 = np.empty(3), np.empty(3), np.empty(3)
+    reference(R, 0.0, yd, yd1, yd2)
+    S0 = np.zeros(3)  # z(0) = η̇(0), eq. 35
+    S1 = e - yd
+    S1[2] = wrap_angle(S1[2])
+    sig = np.sign(S1) * np.abs(S1) ** (g.p1 / g.q1)
+    S2 = (ed - yd1) + np.array(g.alpha1) * S1 + np.array(g.beta1) * sig + S0   # eq. 20
+    t1p, t2p = settling_bounds(g, S0, S2, "paper")
+    t1c, t2c = settling_bounds(g, S0, S2, "corrected")
+    return {"t1": t1p, "t2": t2p, "t1_corrected": t1c, "t2_corrected": t2c,
+            "S2_0": S2.tolist()}
