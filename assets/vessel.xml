@@ -7,7 +7,8 @@
     * sets the motors' gear to the columns of K = M_RB M^-1 (times CTRL_SCALE), so that MuJoCo
       applies K tau in the body frame at every integrator stage (the paper's added mass);
     * sets the saturating motors' forcerange per scenario (none in case 4.1, eq. 38 in 4.2);
-    * fills userdata for the per-stage damping / Coriolis / current callback (_native/passive.c).
+    * fills userdata for the per-stage damping / Coriolis / current / wind callback
+      (_native/passive.c); the wind is written there once per control period.
   Loaded alone in MuJoCo's viewer it is a plain 6.3e7 kg rigid body.
 -->
 <mujoco model="ftsmc_vessel">
@@ -16,7 +17,7 @@
     <flag contact="disable"/>
   </option>
   <!-- nuserdata: layout in _native/passive.c -->
-  <size nuserdata="33"/>
+  <size nuserdata="36"/>
 
   <default>
     <geom contype="0" conaffinity="0" group="1"/>
@@ -48,10 +49,6 @@
     <motor name="tau_X" site="cg" gear="1048576 0 0 0 0 0"/>
     <motor name="tau_Y" site="cg" gear="0 1048576 0 0 0 0"/>
     <motor name="tau_N" site="cg" gear="0 0 0 0 0 1048576"/>
-    <!-- environment (wind + gusts), body frame, held over a control period; never limited -->
-    <motor name="env_X" site="cg" gear="1048576 0 0 0 0 0"/>
-    <motor name="env_Y" site="cg" gear="0 1048576 0 0 0 0"/>
-    <motor name="env_N" site="cg" gear="0 0 0 0 0 1048576"/>
   </actuator>
 
   <keyframe>

@@ -244,7 +244,7 @@ def wind_force(speed: float, direction: float, psi: float, nu: np.ndarray,
         Δ = 1 − \tfrac12 δ (1 − C_{Dl}/C_{Dt}) \sin^2 2g, \quad C_{Dl} = C_{Dl,AF} A_F / A_L,\\
         C_X = −C_{Dl,AF}\cos g / Δ,\; C_Y = C_{Dt} \sin g / Δ,\;
         C_N = (s_L/L − 0.18 (g − π/2)) C_Y,\\
-        X = q C_X A_F,\; Y = \operatorname{sgn}(γ) q C_Y A_L,\; N = \operatorname{sgn}(γ) q C_N A_L L .
+        X = q C_X A_F,\; Y = \mathrm{sgn}(γ) q C_Y A_L,\; N = \mathrm{sgn}(γ) q C_N A_L L .
 
     C_N is mirrored through sgn(γ), so N(−γ) = −N(γ) (MSS ``blendermann94.m`` is not).
     C_{Dl,AF} is the bow value for g < π/2 and the stern value otherwise.

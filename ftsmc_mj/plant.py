@@ -6,9 +6,10 @@ How the paper's vessel is put into MuJoCo (exactly, not approximately):
   east) and a hinge (heading), NED with z down, contacts and constraints off, RK4.
 * The control τ (body frame) goes through three motors on the body site whose gear columns
   are K = M_RB M⁻¹ (``hydro.mass_shaping``), so MuJoCo applies K τ at every integrator stage,
-  with their ``forcerange`` the saturation of eq. 38. The wind (with gusts) goes through three
-  more, unlimited motors in the same way; it is held constant in the body frame over a control
-  period (a zero-order hold, as a sampled exogenous input).
+  with their ``forcerange`` the saturation of eq. 38.
+* The wind (with gusts) is computed once per control period from the state at t_k and held
+  constant in the body frame over the period (a sampled exogenous input); the callback below
+  applies K·wind with the other terms. (Three more motors would do the same at +1.5 µs/step.)
 * Everything that depends on the state — D ν, the current, the Coriolis terms of the
   ``physical`` model, the C_RB(ν)ν of the MuJoCo body — is added to ``qfrc_passive`` by the
   compiled callback ``_native/passive.c`` at every RK4 stage, so that the motion obeys
@@ -31,7 +32,7 @@ from numba import njit
 
 from . import hydro, native
 from .params import CurrentParams, PlantParams, SaturationParams, VesselParams, WindParams
-from .validation import SimulationError, check_finite_array
+from .validation import ConfigError, SimulationError, check_finite_array
 
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 VESSEL_XML = ASSETS / "vessel.xml"
@@ -40,6 +41,8 @@ SCENE_XML = ASSETS / "scene.xml"
 CTRL_SCALE = 2.0**20
 MAX_CTRL = 1e9  # refuse commands whose ctrl would come within 10× of MuJoCo's 1e10
 FT_MAGIC = 314159.0
+N_USER = 36  # userdata layout: _native/passive.c
+U_WIND = 33
 
 # Layout of the packed plant parameter vector handed to compiled code (``pack``).
 P_MODEL, P_M, P_MINV, P_D = 0, 1, 10, 19
@@ -71,8 +74,11 @@ def plant_wind(P: np.ndarray, gust: float, psi: float, nu: np.ndarray) -> np.nda
 
 @njit(cache=True)
 def plant_pre_step(P: np.ndarray, gust: float, qpos: np.ndarray, qvel: np.ndarray,
-                   ctrl: np.ndarray, tau_cmd: np.ndarray, out: np.ndarray) -> int:
-    """Write one control period's ``ctrl`` and the plant's signals at t_k into ``out``.
+                   ctrl: np.ndarray, userdata: np.ndarray, tau_cmd: np.ndarray,
+                   w_exo: np.ndarray, out: np.ndarray) -> int:
+    """Write one control period's ``ctrl`` (τ) and wind (userdata), and the plant's signals
+    at t_k into ``out``. ``w_exo`` is an extra exogenous body-frame force added to the wind
+    (zeros in normal runs; the tests use it for piecewise-constant w).
 
     ``out`` (18,) receives ν (0:3), η̇ (3:6), τ applied (6:9), w_env (9:12), the wind (12:15)
     and the true augmented disturbance D of eq. 8 (15:18), all at t_k. Returns 0, or 1 when
@@ -81,7 +87,7 @@ def plant_pre_step(P: np.ndarray, gust: float, qpos: np.ndarray, qvel: np.ndarra
     psi = qpos[2]
     eta_dot = qvel[:3]
     nu = hydro.ned_to_body(psi, eta_dot)
-    wind = plant_wind(P, gust, psi, nu)
+    wind = plant_wind(P, gust, psi, nu) + w_exo
     tau = np.empty(3)
     for i in range(3):
         c = tau_cmd[i]
@@ -91,7 +97,7 @@ def plant_pre_step(P: np.ndarray, gust: float, qpos: np.ndarray, qvel: np.ndarra
         hi = P[P_HI + i]
         tau[i] = lo if c < lo else (hi if c > hi else c)
         ctrl[i] = c / CTRL_SCALE
-        ctrl[3 + i] = wind[i] / CTRL_SCALE
+        userdata[U_WIND + i] = wind[i]
     model = int(P[P_MODEL])
     M = P[P_M:P_M + 9].reshape(3, 3)
     Minv = P[P_MINV:P_MINV + 9].reshape(3, 3)
@@ -118,6 +124,30 @@ def plant_post_step(P: np.ndarray, gust: float, seed: np.uint64, k: int) -> floa
         return 0.0
     xi = hydro.gauss_noise(seed, np.uint64(k))
     return hydro.gust_update(gust, P[P_H], P[P_GUST_SIG], P[P_GUST_T], xi)
+
+
+_ZERO3 = np.zeros(3)
+
+
+@njit(cache=True)
+def _open_loop(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, gust, seed, k0, taus,
+               w_exo, states, applied):
+    """Open-loop run: τ_k and w_k held over period k; states[k] = [η, η̇] at t_k."""
+    sig = np.empty(18)
+    g = gust
+    n = taus.shape[0]
+    for j in range(n):
+        states[j, :3] = qpos[:3]
+        states[j, 3:] = qvel[:3]
+        if plant_pre_step(P, g, qpos, qvel, ctrl, udata, taus[j], w_exo[j], sig) != 0:
+            return j, 1, g
+        applied[j] = sig[6:9]
+        if stepf(mptr, dptr, nsub) != 0:
+            return j + 1, 2, g
+        g = plant_post_step(P, g, seed, k0 + j)
+    states[n, :3] = qpos[:3]
+    states[n, 3:] = qvel[:3]
+    return n, 0, g
 
 
 @dataclass(frozen=True)
@@ -158,7 +188,6 @@ class Plant:
         n_sub = control_period / self.params.timestep
         self.n_sub = int(round(n_sub))
         if self.n_sub < 1 or abs(n_sub - self.n_sub) > 1e-9:
-            from .validation import ConfigError
             raise ConfigError("control_period", "must be a whole multiple (≥ 1) of "
                               f"plant.timestep = {self.params.timestep} s", control_period)
         self.h = self.n_sub * self.params.timestep
@@ -195,24 +224,19 @@ class Plant:
         K = hydro.mass_shaping(ves.M_array, ves.M_rb_diag)
         self.K = K
         lo, hi = self.saturation.bounds()
-        for i, (tau_name, env_name) in enumerate(zip(("tau_X", "tau_Y", "tau_N"),
-                                                     ("env_X", "env_Y", "env_N"))):
-            gear = np.array([K[0, i], K[1, i], 0.0, 0.0, 0.0, K[2, i]]) * CTRL_SCALE
-            for name in (tau_name, env_name):
-                a = m.actuator(name).id
-                m.actuator_gear[a] = gear
-                m.actuator_forcelimited[a] = 0
+        for i, tau_name in enumerate(("tau_X", "tau_Y", "tau_N")):
+            a = m.actuator(tau_name).id
+            m.actuator_gear[a] = np.array([K[0, i], K[1, i], 0.0, 0.0, 0.0, K[2, i]]) * CTRL_SCALE
+            m.actuator_forcelimited[a] = 0
             if self.saturation.enabled:
                 a = m.actuator(tau_name).id
                 m.actuator_forcelimited[a] = 1
                 m.actuator_forcerange[a] = [lo[i] / CTRL_SCALE, hi[i] / CTRL_SCALE]
         self._act_tau = [m.actuator(n).id for n in ("tau_X", "tau_Y", "tau_N")]
-        if self._act_tau != [0, 1, 2] or [m.actuator(n).id for n in ("env_X", "env_Y", "env_N")] \
-                != [3, 4, 5]:
-            raise ValueError("the vessel model must list motors tau_X, tau_Y, tau_N, env_X, "
-                             "env_Y, env_N in that order")
-        if m.nuserdata < 33:
-            raise ValueError("the vessel model needs <size nuserdata=\"33\"/>")
+        if self._act_tau != [0, 1, 2] or m.nu != 3:
+            raise ValueError("the vessel model must have exactly the motors tau_X, tau_Y, tau_N")
+        if m.nuserdata < N_USER:
+            raise ValueError(f"the vessel model needs <size nuserdata=\"{N_USER}\"/>")
 
     def pack(self) -> np.ndarray:
         """The packed parameter vector for compiled code (layout ``P_*``)."""
@@ -246,6 +270,7 @@ class Plant:
         u[22:31] = P[P_D:P_D + 9]
         u[31] = ves.mass
         u[32] = 1.0
+        u[U_WIND:U_WIND + 3] = 0.0
         return P
 
     # ----------------------------------------------------------------- state
@@ -323,8 +348,8 @@ class Plant:
         or NaN/inf, and ``SimulationError`` on any MuJoCo warning or non-finite state.
         """
         cmd = check_finite_array("tau_cmd", tau_cmd, (3,))
-        if plant_pre_step(self.P, self.gust, self._qpos, self._qvel, self._ctrl, cmd,
-                          self._sig) != 0:
+        if plant_pre_step(self.P, self.gust, self._qpos, self._qvel, self._ctrl,
+                          self.data.userdata, cmd, _ZERO3, self._sig) != 0:
             raise SimulationError(f"tau_cmd {cmd.tolist()} exceeds the plant's control range "
                                   f"(|τ| ≤ {MAX_CTRL * CTRL_SCALE:.3g})", self.k, self.t)
         nwarn = self._step(self.model._address, self.data._address, self.n_sub)
@@ -335,6 +360,35 @@ class Plant:
         self.k += 1
         if not (np.all(np.isfinite(self._qpos)) and np.all(np.isfinite(self._qvel))):
             raise SimulationError(f"state not finite at t = {self.t:.6g} s", self.k, self.t)
+
+    def run_open_loop(self, taus, w=None) -> tuple[np.ndarray, np.ndarray]:
+        """Apply τ_k (and an extra exogenous body-frame force w_k) over successive periods.
+
+        Args:
+            taus: (N, 3) commands (body frame; N, N, N·m), one per control period.
+            w: optional (N, 3) extra environmental force (body frame), added to the wind model.
+        Returns:
+            states (N+1, 6): [η, η̇] at t_0 … t_N; applied (N, 3): τ after the limits.
+        """
+        taus = np.ascontiguousarray(taus, dtype=float)
+        if taus.ndim != 2 or taus.shape[1] != 3 or not np.all(np.isfinite(taus)):
+            raise ConfigError("taus", "must be a finite (N, 3) array", taus.shape)
+        w = np.zeros_like(taus) if w is None else np.ascontiguousarray(w, dtype=float)
+        if w.shape != taus.shape or not np.all(np.isfinite(w)):
+            raise ConfigError("w", f"must be a finite array of shape {taus.shape}", w.shape)
+        n = taus.shape[0]
+        states = np.zeros((n + 1, 6))
+        applied = np.zeros((n, 3))
+        done, status, self.gust = _open_loop(
+            self._step, self.model._address, self.data._address, self.n_sub, self._qpos,
+            self._qvel, self._ctrl, self.data.userdata, self.P, self.gust, np.uint64(self.seed),
+            self.k, taus, w, states, applied)
+        self.k += done
+        if status == 1:
+            raise SimulationError("tau_cmd beyond the plant's control range", self.k, self.t)
+        if status == 2:
+            raise SimulationError(f"MuJoCo warning: {self.warnings()}", self.k, self.t)
+        return states, applied
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo's warning counters that are non-zero, by name."""

@@ -36,9 +36,9 @@ import numpy as np
 from numba import njit
 
 from . import native
-from .hydro import wrap_angle
 from .config import Config
 from .controller import N_OUT, Controller, controller_kernel, make_controller, settling_bounds
+from .hydro import wrap_angle
 from .plant import Plant, plant_post_step, plant_pre_step
 from .validation import SimulationError
 
@@ -78,7 +78,7 @@ def reference(R: np.ndarray, t: float, yd: np.ndarray, yd_dot: np.ndarray,
 
 
 @njit(cache=True)
-def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, P, env, seed, kind, CP, cstate,
+def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, kind, CP, cstate,
                RP, h, k0, nsteps, rec, rec_every, last):
     """Run ``nsteps`` control periods from step ``k0``; returns (steps done, status).
 
@@ -92,6 +92,7 @@ def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, P, env, seed, kind, CP
     pout = np.empty(18)
     eta = np.empty(3)
     eta_dot = np.empty(3)
+    zero3 = np.zeros(3)
     for j in range(nsteps):
         k = k0 + j
         t = k * h
@@ -101,7 +102,7 @@ def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, P, env, seed, kind, CP
         reference(RP, t, yd, yd1, yd2)
         last[19:22] = cstate[:3]  # z at t_k, before the controller advances it
         controller_kernel(kind, CP, cstate, eta, eta_dot, yd, yd1, yd2, h, cout)
-        if plant_pre_step(P, env[0], qpos, qvel, ctrl, cout[0:3], pout) != 0:
+        if plant_pre_step(P, env[0], qpos, qvel, ctrl, udata, cout[0:3], zero3, pout) != 0:
             return j, STATUS_BAD_CMD
         last[0] = t
         last[1:4] = eta
@@ -226,7 +227,8 @@ class Simulation:
             rec_every = 1 << 62
         pl = self.plant
         done, status = _run_chunk(self._step, pl.model._address, pl.data._address, pl.n_sub,
-                                  pl.data.qpos, pl.data.qvel, pl.data.ctrl, pl.P, self._env,
+                                  pl.data.qpos, pl.data.qvel, pl.data.ctrl, pl.data.userdata,
+                                  pl.P, self._env,
                                   np.uint64(pl.seed), self.controller.kind, self.controller.P,
                                   self.controller.state, self._RP, pl.h, self.k, int(nsteps),
                                   rec, rec_every, self.last)

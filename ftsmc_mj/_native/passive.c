@@ -10,6 +10,7 @@
  *   [0] FT_MAGIC  [1] model (0 design, 1 paper, 2 physical)  [2] current speed (m/s)
  *   [3] current direction, towards, NED (rad)  [4..12] K = M_RB M^-1 (row major)
  *   [13..21] M  [22..30] D  [31] rigid-body mass m (kg)  [32] enabled (1/0)
+ *   [33..35] wind force, body frame (N, N, N m), held over the control period
  * Joints: qpos[0] = n, qpos[1] = e (world slides), qpos[2] = psi (hinge about down).
  *
  * The same physics, written in Python, is ftsmc_mj/hydro.py (model_nu_dot); the tests compare
@@ -20,7 +21,7 @@
 #include <mujoco/mujoco.h>
 
 #define FT_MAGIC 314159.0
-#define FT_NUSER 33
+#define FT_NUSER 36
 
 static void matvec(const double* A, const double* x, double* y) {
   for (int i = 0; i < 3; i++) y[i] = A[3*i]*x[0] + A[3*i+1]*x[1] + A[3*i+2]*x[2];
@@ -42,7 +43,7 @@ void ftsmc_passive(const mjModel* m, mjData* d) {
   const double nuc[3] = {p[2]*cos(p[3] - psi), p[2]*sin(p[3] - psi), 0.0};
   double h[3], t1[3], t2[3], f[3];
   if (model == 2) {
-    /* physical: M nu_r' + C(nu_r) nu_r + D nu_r = (actuated);  h = -C nu_r - D nu_r + M nu_c' */
+    /* physical: M nu_r' + C(nu_r) nu_r + D nu_r = tau + wind;  h = -C nu_r - D nu_r + M nu_c' + wind */
     const double nur[3] = {nu[0] - nuc[0], nu[1] - nuc[1], nu[2]};
     const double a = M[4]*nur[1] + M[5]*nur[2];
     const double b = M[0]*nur[0];
@@ -50,11 +51,12 @@ void ftsmc_passive(const mjModel* m, mjData* d) {
     const double nudc[3] = {nu[2]*nuc[1], -nu[2]*nuc[0], 0.0};
     matvec(D, nur, t1);
     matvec(M, nudc, t2);
-    for (int i = 0; i < 3; i++) h[i] = -Cn[i] - t1[i] + t2[i];
+    for (int i = 0; i < 3; i++) h[i] = -Cn[i] - t1[i] + t2[i] + p[33 + i];
   } else {
-    /* design, paper: h = -D nu + D nu_c  (current load D nu_c) */
+    /* design, paper: h = -D nu + D nu_c + wind  (current load D nu_c) */
     const double dn[3] = {nuc[0] - nu[0], nuc[1] - nu[1], -nu[2]};
     matvec(D, dn, h);
+    for (int i = 0; i < 3; i++) h[i] += p[33 + i];
   }
   matvec(K, h, f);
   if (model != 0) {          /* + C_RB(nu) nu = [-m r v, m r u, 0] of the MuJoCo body */
