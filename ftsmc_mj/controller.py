@@ -51,8 +51,8 @@ def _diag(field: str, value) -> DIAG3:
         raise ConfigError(field, "must be a positive number or 3 positive numbers (diagonal)",
                           value)
     out = []
-    for i, v in enumerate(vals):
-        x = check_number(f"{field}[{i}]", v)
+    for v in vals:
+        x = check_number(field, v)
         if x <= 0.0 or x > 1e12:
             raise ConfigError(field, "diagonal entries must be in (0, 1e12]", value)
         out.append(x)

@@ -1,0 +1,164 @@
+"""The MuJoCo plant against independent references: solve_ivp of each model's ODE."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from ftsmc_mj import config, hydro, sim
+from ftsmc_mj.params import CurrentParams, PlantParams, SaturationParams, WindParams
+from ftsmc_mj.plant import CTRL_SCALE, Plant
+from ftsmc_mj.validation import ConfigError, SimulationError
+
+SEG = 5.0  # s, the τ and w of the test are constant over each segment
+T_END = 60.0
+NO_WIND = WindParams(enabled=False)
+
+
+def reference_ivp(model: str, eta0, nu0, taus, ws, h, cur=(0.771, math.pi / 12)):
+    """Integrate the model's own ODE (hydro.model_nu_dot) with DOP853, tol 1e-12."""
+    pl = Plant(wind=NO_WIND)  # only for its packed M, M⁻¹, D
+    P = pl.P
+    M, Minv, D = (P[a:a + 9].reshape(3, 3) for a in (1, 10, 19))
+    mid = hydro.MODEL_ID[model]
+    n_per = int(round(SEG / h))
+
+    def rhs(t, x, tau, w):
+        psi, nu = x[2], x[3:]
+        nd = hydro.model_nu_dot(mid, M, Minv, D, nu, psi, tau, w, cur[0], cur[1])
+        return np.concatenate([hydro.body_to_ned(psi, nu), nd])
+
+    x = np.concatenate([eta0, nu0])
+    for i in range(len(taus) // n_per):
+        tau, w = taus[i * n_per], ws[i * n_per]
+        sol = solve_ivp(rhs, (i * SEG, (i + 1) * SEG), x, method="DOP853", rtol=1e-12,
+                        atol=1e-12, args=(tau, w))
+        x = sol.y[:, -1]
+    return x
+
+
+@pytest.mark.parametrize("model", ["design", "paper", "physical"])
+@pytest.mark.parametrize("moving", [False, True])
+def test_mujoco_matches_solve_ivp(model, moving):
+    """60 s of random piecewise-constant τ and w, ψ turning > 1 rad, RK4 at h = 1 ms:
+    max position error ≤ 1 mm and heading error ≤ 1e-6 rad (measured ~1e-9 m, ~1e-10 rad)."""
+    rng = np.random.default_rng(hash((model, moving)) % 2**32)
+    pl = Plant(plant=PlantParams(model=model), wind=NO_WIND,
+               current=CurrentParams(speed=0.771, direction=math.pi / 12))
+    eta0 = np.array([3.0, -2.0, 0.3])
+    nu0 = np.array([1.5, -0.4, 0.004]) if moving else np.zeros(3)
+    pl.reset(eta0, hydro.body_to_ned(eta0[2], nu0))
+    n_seg = int(T_END / SEG)
+    n_per = int(round(SEG / pl.h))
+    tau_seg = rng.uniform(-1, 1, (n_seg, 3)) * [3e7, 2e7, 1e10]
+    tau_seg[:, 2] = np.abs(tau_seg[:, 2]) * np.sign(rng.uniform(-1, 1)) + 5e9
+    w_seg = rng.uniform(-1, 1, (n_seg, 3)) * [2e5, 2e5, 5e6]
+    taus = np.repeat(tau_seg, n_per, axis=0)
+    ws = np.repeat(w_seg, n_per, axis=0)
+    states, applied = pl.run_open_loop(taus, ws)
+    x = reference_ivp(model, eta0, nu0, taus, ws, pl.h)
+    final = states[-1]
+    assert abs(final[2] - eta0[2]) > 1.0, "the test must turn the hull by more than 1 rad"
+    pos_err = np.abs(final[:2] - x[:2]).max()
+    psi_err = abs(final[2] - x[2])
+    assert pos_err <= 1e-3, pos_err
+    assert psi_err <= 1e-6, psi_err
+    assert np.array_equal(applied, taus)  # no saturation configured: τ passes unchanged
+
+
+def test_surge_force_at_heading_east_moves_east():
+    pl = Plant(wind=NO_WIND, current=CurrentParams(enabled=False))
+    pl.reset((0.0, 0.0, math.pi / 2), (0, 0, 0))
+    states, _ = pl.run_open_loop(np.tile([1e7, 0.0, 0.0], (2000, 1)))
+    dn, de = states[-1, 0] - states[0, 0], states[-1, 1] - states[0, 1]
+    assert de > 0.1 and abs(dn) < 1e-6 * de
+
+
+def test_applied_tau_is_the_clipped_command_exactly():
+    sat = SaturationParams(enabled=True)
+    pl = Plant(wind=NO_WIND, saturation=sat)
+    lo, hi = np.array(sat.tau_min), np.array(sat.tau_max)
+    cmds = np.array([[5e7, -5e7, 3e10], [-5e7, 5e7, -3e10], [1e7, -1e7, 1e9],
+                     [4e7, -2e7, 2e10], [hi[0] * (1 + 1e-15), lo[1] * 0.999999, -1.9e10]])
+    for cmd in cmds:
+        pl.step(cmd)
+        assert np.array_equal(pl.tau, np.clip(cmd, lo, hi)), (cmd, pl.tau)
+        assert np.array_equal(pl.signals["tau"], np.clip(cmd, lo, hi))
+    # each side of each axis was hit
+    assert set(np.clip(cmds, lo, hi)[:, 0]) >= {hi[0], lo[0]}
+
+
+def test_huge_command_refused_before_mujoco_zeroes_it():
+    """|ctrl| > 1e10 would make MuJoCo zero all actuator forces silently."""
+    pl = Plant(wind=NO_WIND)
+    with pytest.raises(SimulationError, match="control range"):
+        pl.step([0.0, 0.0, 1e17])
+    pl.step([0.0, 0.0, 1e14])  # the unsaturated case's t = 0 yaw command is fine
+    assert pl.tau[2] == 1e14
+    assert not pl.warnings()
+
+
+@pytest.mark.parametrize("bad, field", [
+    ([1.0, 2.0], "tau_cmd"), ([np.nan, 0, 0], "tau_cmd"), ([0, np.inf, 0], "tau_cmd"),
+    ("abc", "tau_cmd"),
+])
+def test_bad_tau_refused(bad, field):
+    pl = Plant(wind=NO_WIND)
+    with pytest.raises(ConfigError) as exc:
+        pl.step(bad)
+    assert exc.value.field == field
+    assert pl.k == 0
+
+
+@pytest.mark.parametrize("factory, field", [
+    (lambda: PlantParams(model="quantum"), "plant.model"),
+    (lambda: CurrentParams(speed=-1.0), "current.speed"),
+    (lambda: WindParams(speed=-3.0), "wind.speed"),
+    (lambda: SaturationParams(tau_max=(1, 1, -1)), "saturation.tau_max"),
+    (lambda: SaturationParams(tau_min=(1, -1, -1)), "saturation.tau_min"),
+    (lambda: Plant(control_period=0.0015), "control_period"),
+])
+def test_bad_plant_parameters_refused(factory, field):
+    with pytest.raises(ConfigError) as exc:
+        factory()
+    assert exc.value.field == field
+    assert field in str(exc.value)
+
+
+def test_ten_minutes_with_wind_gusts_current_no_warning_and_deterministic():
+    """600 s closed loop (paper-4.2: saturation, wind with gusts, current): MuJoCo raises no
+    warning; the same seed gives bit-identical arrays, another seed does not."""
+    cfg = config.scenario("paper-4.2", duration=600.0, record_every=10)
+    a = sim.run(cfg)
+    assert a.complete, a.message
+    assert len(a.t) == 60000
+    b = sim.run(cfg)
+    assert np.array_equal(a.data, b.data)
+    c = sim.run(config.apply_overrides(cfg, {"seed": 1, "duration": 60.0}))
+    assert not np.array_equal(a.data[:6000, 1:], c.data[:6000, 1:])
+    # the gusts really vary the wind force
+    w = a.w_env[1000:]
+    assert np.ptp(w[:, 0]) > 1e4
+
+
+def test_ctrl_is_scaled_far_below_mujoco_limit():
+    pl = Plant(wind=NO_WIND)
+    pl.step([3e7, -2e7, 1.9e10])
+    assert np.all(np.abs(pl.data.ctrl) < 1e5)
+    assert np.array_equal(pl.data.ctrl * CTRL_SCALE, [3e7, -2e7, 1.9e10])
+
+
+def test_state_save_restore_continues_bit_for_bit():
+    cfg = config.scenario("paper-4.2", duration=2.0)
+    whole = sim.run(cfg)
+    s = sim.Simulation(cfg)
+    rec = np.zeros((2000, sim.N_COLS))
+    s.advance(1000, rec)
+    st = s.get_state()
+    s2 = sim.Simulation(cfg)
+    s2.set_state(st)
+    s2.advance(1000, rec)
+    assert np.array_equal(rec, whole.data)
