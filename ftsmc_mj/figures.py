@@ -1,0 +1,144 @@
+"""The paper's Figures 2–9 redrawn from results (matplotlib, no display needed).
+
+Case 4.1 (one run): Fig. 2 disturbance estimate error D̃, Fig. 3 tracking error S1, Fig. 4
+sliding mode S2, Fig. 5 control input τ. Case 4.2 (FTSMC against DOB-SMC): Fig. 6
+trajectories, Fig. 7 tracking error, Fig. 8 sliding mode, Fig. 9 control input. Every axis is
+labelled with its quantity and unit; files are written atomically (temporary, then rename).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+NED_LABELS = (("north", "m"), ("east", "m"), ("heading", "rad"))
+BODY_LABELS = (("surge force X", "N"), ("sway force Y", "N"), ("yaw moment N", "N·m"))
+ACC_LABELS = (("north", "m/s²"), ("east", "m/s²"), ("heading", "rad/s²"))
+VEL_LABELS = (("north", "m/s"), ("east", "m/s"), ("heading", "rad/s"))
+STYLE = {"ftsmc": dict(color="C0", lw=1.2), "dobsmc": dict(color="C3", lw=1.0, ls="--")}
+LABEL = {"ftsmc": "FTSMC (this paper)", "dobsmc": "DOB-SMC (baseline for [48])"}
+MAX_POINTS = 4000
+
+
+def _save(fig, path: Path) -> Path:
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    fig.savefig(tmp, dpi=fig.dpi, format="png")
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def _thin(t: np.ndarray, y: np.ndarray, tmax: float | None = None):
+    if tmax is not None:
+        keep = t <= tmax
+        t, y = t[keep], y[keep]
+    s = max(1, len(t) // MAX_POINTS)
+    return t[::s], y[::s]
+
+
+def _three(title: str, series: dict, labels, ylab: str, tmax: float | None = None,
+           limits=None, dpi: int = 80):
+    """A 3-row figure, one row per axis; ``series`` maps controller → (t, (N, 3) array)."""
+    fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True, dpi=dpi)
+    for i, ax in enumerate(axes):
+        for name, (t, y) in series.items():
+            tt, yy = _thin(t, y[:, i], tmax)
+            ax.plot(tt, yy, label=LABEL.get(name, name), **STYLE.get(name, {}))
+        if limits is not None:
+            lo, hi = limits
+            ax.axhline(hi[i], color="k", lw=0.8, ls=":", label="limits")
+            ax.axhline(lo[i], color="k", lw=0.8, ls=":")
+        q, unit = labels[i]
+        ax.set_ylabel(f"{ylab} {q} ({unit})")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time t (s)")
+    axes[0].set_title(title)
+    axes[0].legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def case41_figures(res, outdir: Path | str, tmax: float | None = None, dpi: int = 80
+                   ) -> list[Path]:
+    """Figures 2–5 for one case-4.1 run."""
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    name = res.controller
+    t = res.t
+    sfx = "with input saturation" if res.config.saturation.enabled else "no saturation"
+    files = [
+        _save(_three(f"Fig. 2: disturbance estimate error D̃ = D̂ − D ({sfx})",
+                     {name: (t, res.D_hat - res.D_true)}, ACC_LABELS, "D̃", tmax, dpi=dpi),
+              out / "fig2_disturbance_error.png"),
+        _save(_three(f"Fig. 3: tracking error S1 = η − y_d ({sfx})",
+                     {name: (t, res.S1)}, NED_LABELS, "S1", tmax, dpi=dpi),
+              out / "fig3_tracking_error.png"),
+        _save(_three(f"Fig. 4: sliding mode S2 ({sfx})", {name: (t, res.S2)},
+                     VEL_LABELS, "S2", tmax, dpi=dpi), out / "fig4_sliding_mode.png"),
+        _save(_three(f"Fig. 5: control input τ ({sfx})", {name: (t, res.tau)},
+                     BODY_LABELS, "τ", tmax, dpi=dpi), out / "fig5_control_input.png"),
+    ]
+    return files
+
+
+def trajectories(results: dict, outdir: Path | str, fname: str, title: str,
+                 dpi: int = 80) -> Path:
+    """Fig. 6 style: the reference circle and each run's path in the north–east plane."""
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=dpi)
+    first = next(iter(results.values()))
+    ref = first.config.reference
+    a = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(ref.center_e + ref.radius * np.cos(a), ref.center_n + ref.radius * np.sin(a),
+            color="0.6", lw=3, label="reference y_d")
+    for name, res in results.items():
+        _, e = _thin(res.t, res.eta[:, 1])
+        _, n = _thin(res.t, res.eta[:, 0])
+        ax.plot(e, n, label=LABEL.get(name, name), **STYLE.get(name, {}))
+        ax.plot(res.eta[0, 1], res.eta[0, 0], "ko", ms=4)
+    ax.set_xlabel("east e (m)")
+    ax.set_ylabel("north n (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, Path(outdir) / fname)
+
+
+def case42_figures(results: dict, outdir: Path | str, tmax: float | None = None,
+                   dpi: int = 80) -> list[Path]:
+    """Figures 6–9 for case 4.2, one curve per controller (``results``: name → Result)."""
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    first = next(iter(results.values()))
+    sat = first.config.saturation
+    lim = (np.array(sat.tau_min), np.array(sat.tau_max)) if sat.enabled else None
+    ser = {k: (r.t, r) for k, r in results.items()}
+    return [
+        trajectories(results, out, "fig6_trajectories.png",
+                     "Fig. 6: trajectories with input saturation", dpi=dpi),
+        _save(_three("Fig. 7: tracking error S1 with input saturation",
+                     {k: (t, r.S1) for k, (t, r) in ser.items()}, NED_LABELS, "S1", tmax,
+                     dpi=dpi), out / "fig7_tracking_error.png"),
+        _save(_three("Fig. 8: sliding mode with input saturation",
+                     {k: (t, r.S2) for k, (t, r) in ser.items()}, VEL_LABELS, "S2 / s", tmax,
+                     dpi=dpi), out / "fig8_sliding_mode.png"),
+        _save(_three("Fig. 9: control input τ with input saturation",
+                     {k: (t, r.tau) for k, (t, r) in ser.items()}, BODY_LABELS, "τ", tmax,
+                     limits=lim, dpi=dpi), out / "fig9_control_input.png"),
+    ]
+
+
+def run_figures(res, outdir: Path | str, dpi: int = 80) -> list[Path]:
+    """The figures of a single run: the four of Figs. 2–5 and its trajectory."""
+    files = case41_figures(res, outdir, dpi=dpi)
+    files.append(trajectories({res.controller: res}, outdir, "trajectory.png",
+                              f"trajectory: {res.config.scenario}, {res.controller}", dpi=dpi))
+    return files

@@ -1,0 +1,111 @@
+"""Metrics of a closed-loop run (issue 3), from the result arrays.
+
+Definitions (stated once, used everywhere):
+
+* **settling time** per axis: the first t after which |S1_i| stays ≤ tol_i to the end of the
+  run; tol = (0.01 m, 0.01 m, 0.001 rad) by default (``SETTLE_TOL``); NaN if never.
+* **after the transient**: the second half of the run (t ≥ duration / 2).
+* **RMS / max tracking error** per axis after the transient.
+* **RMS of D̃ = D̂ − D** per axis, after the transient and over the whole run.
+* **chattering** of τ (applied, body frame), after the transient, per axis:
+  ``tv_rate`` = Σ|τ_{k+1} − τ_k| / T (N/s, N·m/s), and ``hf_share`` = share of the power of
+  τ − mean(τ) above ``F_CHATTER`` = 10 Hz (the sampling-rate switching lives at 500 Hz).
+* **saturated fraction** per axis: the share of steps with τ ≠ ν̂ (the motor clipped).
+* t1, t2 of eq. 17 / 28 (``sim.bounds_for``), both with the paper's and the corrected constant.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+SETTLE_TOL = (0.01, 0.01, 0.001)
+F_CHATTER = 10.0  # Hz
+
+
+def settling_times(t: np.ndarray, err: np.ndarray, tol=SETTLE_TOL) -> list[float]:
+    """Per axis, the first t after which |err_i| ≤ tol_i holds to the end (NaN if never)."""
+    out = []
+    for i in range(err.shape[1]):
+        bad = np.nonzero(np.abs(err[:, i]) > tol[i])[0]
+        if len(bad) == 0:
+            out.append(float(t[0]) if len(t) else math.nan)
+        elif bad[-1] == len(t) - 1:
+            out.append(math.nan)
+        else:
+            out.append(float(t[bad[-1] + 1]))
+    return out
+
+
+def chatter(t: np.ndarray, x: np.ndarray, f_cut: float = F_CHATTER) -> dict[str, list[float]]:
+    """Total variation per second and the power share above ``f_cut`` (Hz), per axis."""
+    if len(t) < 4:
+        return {"tv_rate": [math.nan] * 3, "hf_share": [math.nan] * 3}
+    T = float(t[-1] - t[0]) or 1.0
+    tv = np.sum(np.abs(np.diff(x, axis=0)), axis=0) / T
+    dt = float(np.median(np.diff(t)))
+    xs = x - x.mean(axis=0)
+    spec = np.abs(np.fft.rfft(xs, axis=0)) ** 2
+    freq = np.fft.rfftfreq(len(t), dt)
+    total = spec.sum(axis=0)
+    hf = spec[freq > f_cut].sum(axis=0)
+    share = np.where(total > 0, hf / np.where(total > 0, total, 1.0), 0.0)
+    return {"tv_rate": tv.tolist(), "hf_share": share.tolist()}
+
+
+def compute(result) -> dict:
+    """All metrics of a ``sim.Result`` as a JSON-ready dict (floats, lists of 3)."""
+    t = result.t
+    n = len(t)
+    cfg = result.config
+    out: dict = {"steps": int(n), "t_end": float(t[-1]) if n else 0.0,
+                 "complete": bool(result.complete)}
+    if n == 0:
+        return out
+    S1 = result.S1
+    Dt = result.D_hat - result.D_true
+    late = t >= 0.5 * cfg.duration
+    if not late.any():
+        late = np.ones(n, bool)
+    out["settling_tol"] = list(SETTLE_TOL)
+    out["settling_time"] = settling_times(t, S1)
+    out["rms_error_after_transient"] = np.sqrt(np.mean(S1[late] ** 2, axis=0)).tolist()
+    out["max_error_after_transient"] = np.abs(S1[late]).max(axis=0).tolist()
+    out["rms_D_tilde_after_transient"] = np.sqrt(np.mean(Dt[late] ** 2, axis=0)).tolist()
+    out["rms_D_tilde"] = np.sqrt(np.mean(Dt**2, axis=0)).tolist()
+    ch = chatter(t[late], result.tau[late])
+    out["chatter_tv_rate"] = ch["tv_rate"]
+    out["chatter_hf_share"] = ch["hf_share"]
+    out["chatter_f_cut_hz"] = F_CHATTER
+    out["saturated_fraction"] = np.mean(result.tau != result.tau_cmd, axis=0).tolist()
+    out["max_abs_S2_after_transient"] = np.abs(result.S2[late]).max(axis=0).tolist()
+    out["settling_bounds"] = result.extra.get("settling_bounds", {})
+    if result.controller == "ftsmc":
+        sw = switching_part(result)
+        rms_tau = np.sqrt(np.mean(result.tau_cmd[late] ** 2, axis=0))
+        rms_sw = np.sqrt(np.mean(sw[late] ** 2, axis=0))
+        out["switching_share_of_tau"] = np.where(rms_tau > 0, rms_sw / rms_tau, 0.0).tolist()
+    return out
+
+
+def switching_part(result) -> np.ndarray:
+    """The part of ν̂ (body frame) that the observer's (β + F(x)) sgn(S) terms put there.
+
+    ν̂_r contains −D̂ = … + (β + |f(x)|) ⊙ sgn(S) (eq. 12, 23); mapped by g⁻¹ = M R(ψ)ᵀ.
+    In discrete time sgn(S) flips at the sampling rate once S ≈ 0.
+    """
+    cfg = result.config
+    M = cfg.vessel.M_array
+    Minv = np.linalg.inv(M)
+    D = cfg.vessel.D_array
+    beta = np.array(cfg.ftsmc.beta)
+    psi = result.eta[:, 2]
+    c, s = np.cos(psi), np.sin(psi)
+    nu = result.nu
+    body = -(Minv @ (D @ nu.T)).T          # −M⁻¹Dν, body frame; f = R(ψ)·this
+    f = np.c_[c * body[:, 0] - s * body[:, 1], s * body[:, 0] + c * body[:, 1], body[:, 2]]
+    sw_ned = (beta + np.abs(f)) * np.sign(result.S)
+    sw_body = np.c_[c * sw_ned[:, 0] + s * sw_ned[:, 1], -s * sw_ned[:, 0] + c * sw_ned[:, 1],
+                    sw_ned[:, 2]]
+    return (M @ sw_body.T).T

@@ -1,0 +1,125 @@
+"""Files a run writes (``--out DIR``), atomically.
+
+All files are first written into a staging folder inside DIR, then moved into place one by
+one with ``os.replace`` while SIGINT/SIGTERM are held back, so an interrupted run leaves
+either the previous files or the complete new set, each readable.
+
+* ``results.npz`` — every array of ``sim.Result`` under its public name, plus ``t``;
+* ``metrics.json`` — ``metrics.compute``, t1/t2, status, versions of ftsmc_mj and MuJoCo, seed;
+* ``config.toml`` — the full resolved ``Config`` (``run --config`` reproduces the run);
+* ``run.rrd`` — ``recording.write_rrd``;
+* ``figures/*.png`` — ``figures.run_figures``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import signal
+import tempfile
+from collections.abc import Iterator
+from importlib import metadata
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from . import figures, recording
+from .config import save_toml
+from .metrics import compute
+from .validation import ConfigError
+
+
+def version() -> str:
+    try:
+        return metadata.version("ftsmc-mj")
+    except metadata.PackageNotFoundError:  # running from a checkout without install
+        return "0.1.0+src"
+
+
+def prepare_out(path: Path | str) -> Path:
+    """Create DIR if needed and prove it writable, before anything runs."""
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=p, prefix=".probe-"):
+            pass
+    except OSError as exc:
+        raise ConfigError("--out", f"cannot write to {p}: {exc.strerror or exc}") from None
+    return p
+
+
+@contextlib.contextmanager
+def held_signals() -> Iterator[None]:
+    """Defer SIGINT and SIGTERM until the block ends (then re-raise the first one)."""
+    got: list[int] = []
+    old = {}
+
+    def handler(signum, frame):
+        got.append(signum)
+
+    for s in (signal.SIGINT, signal.SIGTERM):
+        try:
+            old[s] = signal.signal(s, handler)
+        except ValueError:  # not in the main thread
+            pass
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        if got:
+            raise KeyboardInterrupt
+
+
+def save_npz(result, path: Path) -> None:
+    with open(path, "wb") as fh:
+        np.savez(fh, **{k: np.ascontiguousarray(v) for k, v in result.arrays().items()})
+
+
+def metrics_doc(result, extra: dict | None = None) -> dict:
+    doc = compute(result)
+    doc.update({"status": int(result.status), "message": result.message,
+                "scenario": result.config.scenario, "controller": result.controller,
+                "seed": result.config.seed, "duration_requested": result.config.duration,
+                "wall_time_s": result.wall_time,
+                "versions": {"ftsmc_mj": version(), "mujoco": mujoco.__version__}})
+    if extra:
+        doc.update(extra)
+    return doc
+
+
+def write_run(out: Path | str, result, *, rrd: bool = True, figs: bool = True,
+              extra: dict | None = None) -> list[Path]:
+    """Write the run's files into ``out`` atomically; returns the final paths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
+    try:
+        save_npz(result, stage / "results.npz")
+        (stage / "metrics.json").write_text(json.dumps(metrics_doc(result, extra), indent=2,
+                                                       allow_nan=True) + "\n")
+        save_toml(result.config, stage / "config.toml")
+        if rrd:
+            recording.write_rrd(result, stage / "run.rrd")
+        if figs and len(result.t) > 1:
+            figures.run_figures(result, stage / "figures")
+        return publish(stage, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def publish(stage: Path, out: Path) -> list[Path]:
+    """Move every file of ``stage`` into ``out`` (same relative path), signals held."""
+    done = []
+    with held_signals():
+        for src in sorted(stage.rglob("*")):
+            if src.is_dir():
+                continue
+            dst = out / src.relative_to(stage)
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(src, dst)
+            done.append(dst)
+    return done

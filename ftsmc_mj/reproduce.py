@@ -1,0 +1,256 @@
+"""``python -m ftsmc_mj reproduce``: both paper cases under all three plant models, the
+FTSMC/DOB-SMC comparison, Figures 2–9 and the reproduction table of claims C1–C5.
+
+The table (``reproduction.md``) is generated from the runs it reports; with a checkout's
+``docs/`` it is also written to ``docs/reproduction.md`` with small PNGs in ``docs/figures``.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import config, figures, output
+from .metrics import chatter, compute
+
+MODELS = ("design", "paper", "physical")
+TOL_S2, TOL_S1, TOL_S = 1e-4, 1e-3, 1e-4
+PAPER_T = 0.876
+
+
+def default_docs_dir() -> Path | None:
+    d = Path(__file__).resolve().parent.parent / "docs"
+    return d if d.is_dir() else None
+
+
+def first_stay(t: np.ndarray, x: np.ndarray, tol: float) -> float:
+    """First time after which max_i |x_i| ≤ tol to the end of the run (NaN if never)."""
+    bad = np.nonzero(np.abs(x).max(axis=1) > tol)[0]
+    if len(bad) == 0:
+        return float(t[0])
+    if bad[-1] == len(t) - 1:
+        return math.nan
+    return float(t[bad[-1] + 1])
+
+
+def _runs(quiet: bool) -> dict:
+    from . import sim
+    runs = {}
+    jobs = [(case, c, m) for case in ("4.1", "4.2") for m in MODELS
+            for c in ("ftsmc", "dobsmc")]
+    for case, ctl, model in jobs:
+        cfg = config.scenario(f"paper-{case}", controller=ctl, **{"plant.model": model})
+        res = sim.run(cfg)
+        runs[(case, ctl, model)] = res
+        if not quiet:
+            state = "ok" if res.complete else f"stopped: {res.message}"
+            print(f"case {case} {ctl:6s} {model:8s} {res.wall_time:5.2f} s wall  {state}",
+                  file=sys.stderr)
+    return runs
+
+
+def _c5_row(r) -> dict:
+    met = compute(r)
+    late = r.t >= 0.5 * r.config.duration
+    return {"tau_tv": met.get("chatter_tv_rate"), "tau_hf": met.get("chatter_hf_share"),
+            "S2_tv": chatter(r.t[late], r.S2[late])["tv_rate"],
+            "switch_share": met.get("switching_share_of_tau")}
+
+
+def _fmt(x: float, f: str = "{:.3g}") -> str:
+    return "never" if x is None or (isinstance(x, float) and math.isnan(x)) else f.format(x)
+
+
+def table(runs: dict) -> tuple[str, dict]:
+    """The markdown reproduction table and the numbers behind it."""
+    num: dict = {}
+    b = runs[("4.1", "ftsmc", "paper")].extra["settling_bounds"]
+    lines = []
+    # C1
+    c1 = []
+    for m in MODELS:
+        r = runs[("4.1", "ftsmc", m)]
+        ts2 = first_stay(r.t, r.S2, TOL_S2)
+        ts1 = first_stay(r.t, r.S1, TOL_S1)
+        ts = first_stay(r.t, r.S, TOL_S)
+        num[f"C1.{m}"] = {"S2": ts2, "S1": ts1, "S": ts}
+        worst = max(ts2, ts1, ts) if not any(map(math.isnan, (ts2, ts1, ts))) else math.nan
+        ok = (not math.isnan(worst)) and worst <= PAPER_T
+        c1.append((m, ts2, ts1, ts, ok))
+    # C2
+    c2 = []
+    for m in MODELS:
+        r = runs[("4.1", "ftsmc", m)]
+        met = compute(r)
+        Dt = np.abs(r.D_hat - r.D_true)
+        late = r.t >= 0.5 * r.config.duration
+        band = float(np.max(Dt[late]))
+        num[f"C2.{m}"] = {"rms_late": met["rms_D_tilde_after_transient"], "max_late": band,
+                          "max_early": float(np.max(Dt[r.t <= 1.0]))}
+        c2.append((m, met["rms_D_tilde_after_transient"], band))
+    # C3-C5
+    c345 = []
+    for m in MODELS:
+        row = {}
+        for c in ("ftsmc", "dobsmc"):
+            r = runs[("4.2", c, m)]
+            met = compute(r)
+            late = r.t >= 0.5 * r.config.duration
+            row[c] = {
+                "complete": r.complete, "t_end": float(r.t[-1]), "message": r.message,
+                "final_err": np.abs(r.S1[-1]).tolist(),
+                "rms_late": met.get("rms_error_after_transient"),
+                "tau_tv": met.get("chatter_tv_rate"), "tau_hf": met.get("chatter_hf_share"),
+                "S2_tv": chatter(r.t[late], r.S2[late])["tv_rate"] if late.any() else None,
+                "switch_share": met.get("switching_share_of_tau"),
+            }
+        num[f"C345.{m}"] = row
+        c345.append((m, row))
+
+    def vec(v, f="{:.1e}"):
+        return "—" if v is None else "[" + ", ".join(f.format(x) for x in v) + "]"
+
+    lines.append("| claim | the paper shows | measured here (plant model: value) | holds? |")
+    lines.append("|---|---|---|---|")
+    meas = "<br>".join(f"{m}: S2 {_fmt(a)} s, S1 {_fmt(b_)} s, S {_fmt(c)} s"
+                       for m, a, b_, c, _ in c1)
+    verdict = "; ".join(f"{m}: {'yes' if ok else 'no'}" for m, *_, ok in c1)
+    lines.append(
+        f"| **C1** all signals converge within the settling time of eq. 17/28 (case 4.1) | "
+        f"t = {PAPER_T} s from eq. 17 and 28; Figs. 2–4 converge before it | "
+        f"eq. 17: t1 = {b['t1']:.3g} s (S(0) = 0). eq. 28: t2 = {b['t2']:.3f} s with the "
+        f"paper's constant 2^((p2+q2)/q2), {b['t2_corrected']:.3f} s with the corrected "
+        f"2^((p2+q2)/2q2); neither is 0.876 s. Times after which \\|S2\\|∞ ≤ {TOL_S2:g}, "
+        f"\\|S1\\|∞ ≤ {TOL_S1:g}, \\|S\\|∞ ≤ {TOL_S:g} stay:<br>{meas} | {verdict} |")
+    meas2 = "<br>".join(f"{m}: RMS {vec(rms, '{:.3f}')}, max {band:.3f} (m/s², rad/s²)"
+                        for m, rms, band in c2)
+    lines.append(
+        "| **C2** the estimation error D̃ = D̂ − D converges to zero | Fig. 2: D̃ → 0 | "
+        f"second half of case 4.1:<br>{meas2}<br>D̃ settles into a band of about ±(β + "
+        "\\|f(x)\\|) ≈ 0.02, the sgn(S) terms of eq. 12 switching at the sampling rate | "
+        "to a band, not to zero |")
+    meas3 = "<br>".join(
+        f"{m}: FTSMC {vec(row['ftsmc']['final_err'])}"
+        + ("" if row["ftsmc"]["complete"] else f" (stopped at {row['ftsmc']['t_end']:.3g} s)")
+        for m, row in c345)
+    ok3 = all(r["ftsmc"]["complete"] and max(r["ftsmc"]["final_err"]) < 1e-3 for _, r in c345)
+    lines.append(
+        "| **C3** tracking error → 0 despite the asymmetric saturation (case 4.2) | Fig. 7 | "
+        f"\\|S1\\| at t = 60 s (m, m, rad):<br>{meas3} | {'yes' if ok3 else 'no'} |")
+    meas4, ok4 = [], []
+    for m, row in c345:
+        f_, d_ = row["ftsmc"], row["dobsmc"]
+        dtxt = (f"RMS {vec(d_['rms_late'])}" if d_["complete"] else
+                f"diverged, stopped at t = {d_['t_end']:.3g} s ({d_['message'].split(': ', 1)[-1]})")
+        meas4.append(f"{m}: FTSMC RMS {vec(f_['rms_late'])}; DOB-SMC {dtxt}")
+        better = f_["complete"] and (not d_["complete"] or
+                                     max(f_["rms_late"]) < max(d_["rms_late"]))
+        ok4.append(f"{m}: {'yes' if better else 'no'}")
+    lines.append(
+        "| **C4** better tracking than the DOB-SMC of ref. [48] (case 4.2) | Figs. 6–7 | "
+        "tracking error RMS over the second half (m, m, rad):<br>" + "<br>".join(meas4)
+        + " | " + "; ".join(ok4) + " |")
+    meas5, ok5 = [], []
+    for m, row in c345:
+        f_, d_ = row["ftsmc"], row["dobsmc"]
+        case = "4.2"
+        if not d_["complete"]:
+            # no steady state under saturation: compare where both run, case 4.1
+            case = "4.1"
+            f_, d_ = (_c5_row(runs[("4.1", c, m)]) for c in ("ftsmc", "dobsmc"))
+        num[f"C5.{m}"] = {"case": case, "ftsmc": f_, "dobsmc": d_}
+        meas5.append(f"{m} (case {case}): τ TV/s FTSMC {vec(f_['tau_tv'])} vs DOB-SMC "
+                     f"{vec(d_['tau_tv'])}; S2 TV/s {vec(f_['S2_tv'])} vs {vec(d_['S2_tv'])}; "
+                     f"τ power share > 10 Hz {vec(f_['tau_hf'], '{:.2f}')} vs "
+                     f"{vec(d_['tau_hf'], '{:.2f}')}; FTSMC switching part "
+                     f"(β + \\|f\\|)sgn(S) = {vec(f_['switch_share'], '{:.2f}')} of RMS ν̂")
+        smoother = max(np.divide(f_["tau_tv"], d_["tau_tv"])) < 1
+        calmer = max(np.divide(f_["S2_tv"], d_["S2_tv"])) < 1
+        ok5.append(f"{m}: S2 jitter {'yes' if calmer else 'no'}, τ {'yes' if smoother else 'no'}")
+    lines.append(
+        "| **C5** less sliding-mode jitter and a smoother control input than [48] | Figs. 8–9 "
+        "| second half of case 4.2 (of case 4.1 where the DOB-SMC diverged under saturation), "
+        "total variation per second (τ: N/s, N·m/s; S2: m/s², rad/s²):<br>"
+        + "<br>".join(meas5) + " | " + "; ".join(ok5) + " |")
+    return "\n".join(lines) + "\n", num
+
+
+HEADER = """# Reproduction of the paper's claims
+
+Generated by `python -m ftsmc_mj reproduce` (do not edit by hand): every number below comes
+from the runs it made — case 4.1 (`paper-4.1`, 10 s, no saturation) with the FTSMC, and
+case 4.2 (`paper-4.2`, 60 s, eq. 38) with the FTSMC and the DOB-SMC baseline, each under the
+three plant models (`design` = the controller's own eq. 32–33, `paper` = eq. 29, `physical` =
+with Coriolis and relative-velocity current; see `docs/models.md`). Control period 1 ms,
+RK4, wind 17.1 m/s from π/3 with gusts (seed 0), current 0.771 m/s towards π/12.
+
+"""
+
+FOOTER = """
+## Figures (plant model `paper`)
+
+Case 4.1: ![Fig. 2](figures/fig2_disturbance_error.png) ![Fig. 3](figures/fig3_tracking_error.png)
+![Fig. 4](figures/fig4_sliding_mode.png) ![Fig. 5](figures/fig5_control_input.png)
+
+Case 4.2, FTSMC against DOB-SMC: ![Fig. 6](figures/fig6_trajectories.png)
+![Fig. 7](figures/fig7_tracking_error.png) ![Fig. 8](figures/fig8_sliding_mode.png)
+![Fig. 9](figures/fig9_control_input.png)
+
+## Reading the table
+
+* **Where the paper's 0.876 s is not met**, the cause is the observer, not the surface: S2
+  obeys eq. 26 exactly in discrete time up to Euler's O(h) (tests/test_controller.py), but the
+  TSM-DO needs β > \\|D\\| (Theorem 2), and the paper's β = 0.02 is far below the augmented
+  disturbance during the transient: the huge initial command (≈ 1e14 N·m in yaw at t = 0)
+  spins the hull, and in the `paper` and `physical` plants the term Ṙ(ψ)ν that eq. 33 drops is
+  part of D (up to ~90 m/s² here). Only in the `design` plant, where that term does not exist,
+  does everything settle before 0.876 s.
+* **The settling bound.** Eq. 17 gives t1 = 0 because S(0) = z(0) − x2(0) = 0. Eq. 28 with the
+  paper's constant is smaller than the measured reaching time of S2 in the design plant; the
+  corrected constant gives a bound that holds.
+* **The DOB-SMC** uses the same surface slope, observer bandwidth and reaching gains
+  (`ftsmc_mj/controller.py::DOBSMC`). Under saturation its linear observer estimates the huge
+  g(x)Δu and feeds it back, which winds up; the FTSMC's surface S2 contains the observer
+  error S, which acts as an anti-windup term. The divergence is a property of this standard
+  baseline with these gains, not necessarily of ref. [48]'s exact law, which the paper does
+  not give.
+"""
+
+
+def reproduce(out: Path, docs: Path | None, quiet: bool = False) -> int:
+    out = output.prepare_out(out)
+    runs = _runs(quiet)
+    md, _ = table(runs)
+    stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
+    try:
+        figdir = stage / "figures"
+        figures.case41_figures(runs[("4.1", "ftsmc", "paper")], figdir)
+        figures.case42_figures({c: runs[("4.2", c, "paper")] for c in ("ftsmc", "dobsmc")},
+                               figdir)
+        for m in MODELS:
+            figures.case42_figures({c: runs[("4.2", c, m)] for c in ("ftsmc", "dobsmc")},
+                                   stage / "figures" / m)
+        (stage / "reproduction.md").write_text(HEADER + md + FOOTER)
+        output.publish(stage, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    if docs is not None:
+        docs = Path(docs)
+        stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=docs))
+        try:
+            figures.case41_figures(runs[("4.1", "ftsmc", "paper")], stage / "figures", dpi=55)
+            figures.case42_figures({c: runs[("4.2", c, "paper")] for c in ("ftsmc", "dobsmc")},
+                                   stage / "figures", dpi=55)
+            (stage / "reproduction.md").write_text(HEADER + md + FOOTER)
+            output.publish(stage, docs)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
+    if not quiet:
+        print(md)
+        print(f"wrote {out}/reproduction.md and figures" + (f"; refreshed {docs}" if docs else ""))
+    return 0
