@@ -33,7 +33,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit
 
-from .hydro import design_f_g, ned_to_body, wrap_angle
+from .hydro import design_f, mv, ned_to_body, wrap_angle
 from .params import VesselParams
 from .validation import ConfigError, check_choice, check_int, check_nonneg, check_number
 
@@ -201,7 +201,7 @@ def ftsmc_kernel(P: np.ndarray, z: np.ndarray, eta: np.ndarray, eta_dot: np.ndar
     Minv = P[F_MINV:F_MINV + 9].reshape(3, 3)
     D = P[F_D:F_D + 9].reshape(3, 3)
     M = P[F_M:F_M + 9].reshape(3, 3)
-    f, g = design_f_g(Minv, D, psi, nu)
+    f = design_f(Minv, D, psi, nu)
     phi = P[F_PHI]
     pq, pq1, pq2 = P[F_PQ], P[F_PQ1], P[F_PQ2]
     nur = np.empty(3)
@@ -230,7 +230,7 @@ def ftsmc_kernel(P: np.ndarray, z: np.ndarray, eta: np.ndarray, eta_dot: np.ndar
         out[9 + i] = S1
         out[12 + i] = S2
     # ν̂ = g⁻¹ ν̂_r = M R(ψ)ᵀ ν̂_r   (g = R M⁻¹)
-    tau = M @ ned_to_body(psi, nur)
+    tau = mv(M, ned_to_body(psi, nur))
     for i in range(3):
         out[i] = tau[i]
         out[3 + i] = dhat[i]
@@ -268,7 +268,7 @@ def dobsmc_kernel(P: np.ndarray, zeta: np.ndarray, eta: np.ndarray, eta_dot: np.
     Minv = P[B_MINV:B_MINV + 9].reshape(3, 3)
     D = P[B_D:B_D + 9].reshape(3, 3)
     M = P[B_M:B_M + 9].reshape(3, 3)
-    f, g = design_f_g(Minv, D, psi, nu)
+    f = design_f(Minv, D, psi, nu)
     phi = P[B_PHI]
     nur = np.empty(3)
     dhat = np.empty(3)
@@ -285,7 +285,7 @@ def dobsmc_kernel(P: np.ndarray, zeta: np.ndarray, eta: np.ndarray, eta_dot: np.
         out[6 + i] = 0.0
         out[9 + i] = e
         out[12 + i] = s
-    tau = M @ ned_to_body(psi, nur)
+    tau = mv(M, ned_to_body(psi, nur))
     for i in range(3):
         L = P[B_L + i]
         out[i] = tau[i]

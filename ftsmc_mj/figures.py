@@ -23,13 +23,13 @@ ACC_LABELS = (("north", "m/s²"), ("east", "m/s²"), ("heading", "rad/s²"))
 VEL_LABELS = (("north", "m/s"), ("east", "m/s"), ("heading", "rad/s"))
 STYLE = {"ftsmc": dict(color="C0", lw=1.2), "dobsmc": dict(color="C3", lw=1.0, ls="--")}
 LABEL = {"ftsmc": "FTSMC (this paper)", "dobsmc": "DOB-SMC (baseline for [48])"}
-MAX_POINTS = 4000
+MAX_POINTS = 1500  # per curve: enough for a 7-inch figure, and fast to draw
 
 
 def _save(fig, path: Path) -> Path:
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    fig.savefig(tmp, dpi=fig.dpi, format="png")
+    fig.savefig(tmp, dpi=fig.dpi, format="png", pil_kwargs={"compress_level": 1})
     plt.close(fig)
     os.replace(tmp, path)
     return path
@@ -61,7 +61,7 @@ def _three(title: str, series: dict, labels, ylab: str, tmax: float | None = Non
     axes[-1].set_xlabel("time t (s)")
     axes[0].set_title(title)
     axes[0].legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.16, right=0.97, top=0.93, bottom=0.09, hspace=0.12)
     return fig
 
 
@@ -108,7 +108,7 @@ def trajectories(results: dict, outdir: Path | str, fname: str, title: str,
     ax.set_title(title)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.14, right=0.97, top=0.93, bottom=0.09)
     return _save(fig, Path(outdir) / fname)
 
 

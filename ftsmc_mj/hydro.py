@@ -92,6 +92,15 @@ def wrap_angle(a):
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+@njit(cache=True)
+def mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A x for a 3×3 A, written out (numba's ``@`` calls BLAS: ~10× slower at this size)."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
+    return out
+
+
 # --------------------------------------------------------------------------- hydrodynamics
 def mass_shaping(M: np.ndarray, m_rb_diag: np.ndarray) -> np.ndarray:
     r"""K = M_RB M⁻¹ (dimensionless / 1/m / m entries), body frame.
@@ -169,15 +178,15 @@ def model_nu_dot(model: int, M: np.ndarray, Minv: np.ndarray, D: np.ndarray,
     if model == 2:
         nur = nu - nuc
         C = coriolis_matrix(M, nur)
-        h[:] = tau + w_wind - C @ nur - D @ nur
+        h[:] = tau + w_wind - mv(C, nur) - mv(D, nur)
         r = nu[2]
         # M ν̇_r = h  ⇒  ν̇ = ν̇_c + M⁻¹h, ν̇_c = [r v_c, −r u_c, 0] (constant NED current)
-        out = Minv @ h
+        out = mv(Minv, h)
         out[0] += r * nuc[1]
         out[1] -= r * nuc[0]
         return out
-    h[:] = tau + w_wind + D @ nuc - D @ nu
-    out = Minv @ h
+    h[:] = tau + w_wind + mv(D, nuc - nu)
+    out = mv(Minv, h)
     if model == 0:
         # design: η̈ = R M⁻¹(...) exactly, i.e. ν̇ = M⁻¹ h − r S ν, S ν = [−v, u, 0]
         out[0] += nu[2] * nu[1]
@@ -201,9 +210,9 @@ def env_force(model: int, M: np.ndarray, D: np.ndarray, nu: np.ndarray, psi: flo
         nudc = np.zeros(3)
         nudc[0] = r * nuc[1]
         nudc[1] = -r * nuc[0]
-        return (w_wind - coriolis_matrix(M, nur) @ nur + coriolis_matrix(M, nu) @ nu
-                + D @ nuc + M @ nudc)
-    return w_wind + D @ nuc
+        return (w_wind - mv(coriolis_matrix(M, nur), nur) + mv(coriolis_matrix(M, nu), nu)
+                + mv(D, nuc) + mv(M, nudc))
+    return w_wind + mv(D, nuc)
 
 
 @njit(cache=True)
@@ -223,8 +232,13 @@ def design_f_g(M_inv: np.ndarray, D: np.ndarray, psi: float, nu: np.ndarray):
     """
     R = rotation(psi)
     g = R @ M_inv
-    f = -(g @ (D @ nu))
-    return f, g
+    return design_f(M_inv, D, psi, nu), g
+
+
+@njit(cache=True)
+def design_f(M_inv: np.ndarray, D: np.ndarray, psi: float, nu: np.ndarray) -> np.ndarray:
+    """f(x) = −R(ψ) M⁻¹ D ν of eq. 33 (the hot-path form of ``design_f_g``)."""
+    return -body_to_ned(psi, mv(M_inv, mv(D, nu)))
 
 
 # --------------------------------------------------------------------------- wind

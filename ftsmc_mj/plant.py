@@ -106,8 +106,8 @@ def plant_pre_step(P: np.ndarray, gust: float, qpos: np.ndarray, qvel: np.ndarra
     nu_dot = hydro.model_nu_dot(model, M, Minv, D, nu, psi, tau, wind, P[P_CUR_V],
                                 P[P_CUR_DIR])
     acc = hydro.eta_ddot(psi, nu, nu_dot)
-    f, g = hydro.design_f_g(Minv, D, psi, nu)
-    d_true = acc - f - g @ tau_cmd
+    f = hydro.design_f(Minv, D, psi, nu)
+    d_true = acc - f - hydro.body_to_ned(psi, hydro.mv(Minv, tau_cmd))  # η̈ − f − g ν̂ (eq. 8)
     out[0:3] = nu
     out[3:6] = eta_dot
     out[6:9] = tau

@@ -145,8 +145,9 @@ def table(runs: dict) -> tuple[str, dict]:
     meas4, ok4 = [], []
     for m, row in c345:
         f_, d_ = row["ftsmc"], row["dobsmc"]
+        why = d_["message"].split(": ", 1)[-1]
         dtxt = (f"RMS {vec(d_['rms_late'])}" if d_["complete"] else
-                f"diverged, stopped at t = {d_['t_end']:.3g} s ({d_['message'].split(': ', 1)[-1]})")
+                f"diverged, stopped at t = {d_['t_end']:.3g} s ({why})")
         meas4.append(f"{m}: FTSMC RMS {vec(f_['rms_late'])}; DOB-SMC {dtxt}")
         better = f_["complete"] and (not d_["complete"] or
                                      max(f_["rms_late"]) < max(d_["rms_late"]))

@@ -45,7 +45,7 @@ def reference_ivp(model: str, eta0, nu0, taus, ws, h, cur=(0.771, math.pi / 12))
 def test_mujoco_matches_solve_ivp(model, moving):
     """60 s of random piecewise-constant τ and w, ψ turning > 1 rad, RK4 at h = 1 ms:
     max position error ≤ 1 mm and heading error ≤ 1e-6 rad (measured ~1e-9 m, ~1e-10 rad)."""
-    rng = np.random.default_rng(hash((model, moving)) % 2**32)
+    rng = np.random.default_rng(10 * hydro.MODEL_ID[model] + int(moving))
     pl = Plant(plant=PlantParams(model=model), wind=NO_WIND,
                current=CurrentParams(speed=0.771, direction=math.pi / 12))
     eta0 = np.array([3.0, -2.0, 0.3])
@@ -54,7 +54,7 @@ def test_mujoco_matches_solve_ivp(model, moving):
     n_seg = int(T_END / SEG)
     n_per = int(round(SEG / pl.h))
     tau_seg = rng.uniform(-1, 1, (n_seg, 3)) * [3e7, 2e7, 1e10]
-    tau_seg[:, 2] = np.abs(tau_seg[:, 2]) * np.sign(rng.uniform(-1, 1)) + 5e9
+    tau_seg[:, 2] = rng.uniform(0.3e9, 0.6e9, n_seg)  # one sense: ψ turns by a few rad
     w_seg = rng.uniform(-1, 1, (n_seg, 3)) * [2e5, 2e5, 5e6]
     taus = np.repeat(tau_seg, n_per, axis=0)
     ws = np.repeat(w_seg, n_per, axis=0)
