@@ -30,6 +30,8 @@ from .validation import (
     check_range,
 )
 
+AUTO_MAX_ROWS = 500_000
+
 
 @dataclass(frozen=True, kw_only=True)
 class ReferenceParams:
@@ -69,7 +71,9 @@ class Config:
         duration: simulated time (s), (0, 1e6].
         control_period: h (s), a multiple of ``plant.timestep``. Default 1 ms.
         seed: gust noise stream, integer in [0, 2^63).
-        record_every: keep every n-th control step in the result (≥ 1).
+        record_every: keep every n-th control step in the result (≥ 1), or 0 = auto: every
+            step up to ``AUTO_MAX_ROWS`` = 500 000 rows, decimated evenly beyond (a full lap
+            at 1 kHz keeps every 6th step, 190 MB). Metrics are computed on every step anyway.
         eta0: η(0) (m, m, rad). Paper eq. 35: [−1, 149, 0.2].
         eta_dot0: η̇(0) (m/s, m/s, rad/s). Paper: 0; z(0) = η̇(0).
     """
@@ -79,7 +83,7 @@ class Config:
     duration: float = 60.0
     control_period: float = 0.001
     seed: int = 0
-    record_every: int = 1
+    record_every: int = 0
     eta0: tuple[float, float, float] = (-1.0, 149.0, 0.2)
     eta_dot0: tuple[float, float, float] = (0.0, 0.0, 0.0)
     reference: ReferenceParams = field(default_factory=ReferenceParams)
@@ -102,7 +106,7 @@ class Config:
             raise ConfigError("control_period", "must be a whole multiple (≥ 1) of "
                               f"plant.timestep = {self.plant.timestep} s", h)
         check_int("seed", self.seed, 0, 2**63 - 1)
-        check_int("record_every", self.record_every, 1, 10**9)
+        check_int("record_every", self.record_every, 0, 10**9)
         e0 = check_finite_array("eta0", self.eta0, (3,))
         if np.any(np.abs(e0[:2]) > 1e7) or abs(e0[2]) > 4 * math.pi:
             raise ConfigError("eta0", "positions must be within ±1e7 m and ψ within ±4π rad",
@@ -123,6 +127,13 @@ class Config:
     def gains(self) -> FTSMCGains | DOBSMCGains:
         """The selected controller's gains."""
         return getattr(self, self.controller)
+
+    @property
+    def record_stride(self) -> int:
+        """The effective ``record_every`` (resolving 0 = auto)."""
+        if self.record_every > 0:
+            return self.record_every
+        return max(1, -(-self.n_steps // AUTO_MAX_ROWS))
 
     @property
     def n_steps(self) -> int:

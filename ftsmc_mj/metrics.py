@@ -54,8 +54,36 @@ def chatter(t: np.ndarray, x: np.ndarray, f_cut: float = F_CHATTER) -> dict[str,
     return {"tv_rate": tv.tolist(), "hf_share": share.tolist()}
 
 
+def from_accumulators(acc: np.ndarray, h: float) -> dict:
+    """The every-step metrics from ``sim``'s accumulators (same definitions as above)."""
+    from . import sim as s
+    n, n_late = acc[s.A_N], acc[s.A_N_LATE]
+    t_last = (n - 1) * h
+    out = {}
+    st = []
+    for i in range(3):
+        lb = acc[s.A_LAST_BAD + i]
+        st.append(0.0 if lb < 0 else (math.nan if lb >= t_last - 0.5 * h else lb + h))
+    out["settling_time"] = st
+    nl = max(n_late, 1.0)
+    out["rms_error_after_transient"] = np.sqrt(acc[s.A_SUM_S1:s.A_SUM_S1 + 3] / nl).tolist()
+    out["max_error_after_transient"] = acc[s.A_MAX_S1:s.A_MAX_S1 + 3].tolist()
+    out["rms_D_tilde_after_transient"] = np.sqrt(
+        acc[s.A_SUM_DT_LATE:s.A_SUM_DT_LATE + 3] / nl).tolist()
+    out["rms_D_tilde"] = np.sqrt(acc[s.A_SUM_DT:s.A_SUM_DT + 3] / max(n, 1.0)).tolist()
+    T = max((n_late - 1) * h, h)
+    out["chatter_tv_rate"] = (acc[s.A_TV_TAU:s.A_TV_TAU + 3] / T).tolist()
+    out["saturated_fraction"] = (acc[s.A_SAT:s.A_SAT + 3] / max(n, 1.0)).tolist()
+    out["max_abs_S2_after_transient"] = acc[s.A_MAX_S2:s.A_MAX_S2 + 3].tolist()
+    return out
+
+
 def compute(result) -> dict:
-    """All metrics of a ``sim.Result`` as a JSON-ready dict (floats, lists of 3)."""
+    """All metrics of a ``sim.Result`` as a JSON-ready dict (floats, lists of 3).
+
+    With the run's every-step accumulators (``result.extra["acc"]``) every metric but the
+    high-frequency power share is computed on every control step, whatever the recording
+    stride; ``hf_share`` uses the recorded rows."""
     t = result.t
     n = len(t)
     cfg = result.config
@@ -81,6 +109,12 @@ def compute(result) -> dict:
     out["saturated_fraction"] = np.mean(result.tau != result.tau_cmd, axis=0).tolist()
     out["max_abs_S2_after_transient"] = np.abs(result.S2[late]).max(axis=0).tolist()
     out["settling_bounds"] = result.extra.get("settling_bounds", {})
+    acc = result.extra.get("acc")
+    if acc is not None and result.complete:
+        out.update(from_accumulators(acc, result.extra["h"]))
+        out["metrics_on"] = "every control step"
+    else:
+        out["metrics_on"] = "recorded rows"
     if result.controller == "ftsmc":
         sw = switching_part(result)
         rms_tau = np.sqrt(np.mean(result.tau_cmd[late] ** 2, axis=0))

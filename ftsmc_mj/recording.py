@@ -87,7 +87,7 @@ def blueprint() -> rrb.Blueprint:
 
 def rrd_stride(result, max_rate: float = MAX_RATE_HZ) -> int:
     """Keep every ``stride``-th recorded row so the file holds at most ``max_rate`` rows/s."""
-    dt = result.config.control_period * result.config.record_every
+    dt = result.config.control_period * result.config.record_stride
     return max(1, int(round(1.0 / (dt * max_rate))))
 
 

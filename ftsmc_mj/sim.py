@@ -31,6 +31,7 @@ import math
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -39,6 +40,7 @@ from . import native
 from .config import Config
 from .controller import N_OUT, Controller, controller_kernel, make_controller, settling_bounds
 from .hydro import wrap_angle
+from .metrics import SETTLE_TOL
 from .plant import Plant, plant_post_step, plant_pre_step
 from .validation import SimulationError
 
@@ -77,13 +79,60 @@ def reference(R: np.ndarray, t: float, yd: np.ndarray, yd_dot: np.ndarray,
     yd_ddot[2] = 0.0
 
 
+# Layout of the per-step metric accumulators (``acc``), updated on every control step.
+A_SUM_S1, A_MAX_S1, A_SUM_DT_LATE, A_SUM_DT, A_TV_TAU, A_PREV_TAU = 0, 3, 6, 9, 12, 15
+A_SAT, A_LAST_BAD, A_N_LATE, A_N, A_MAX_S2, A_TOL, A_T_LATE = 18, 21, 24, 25, 26, 29, 32
+A_SIZE = 33
+
+
+def new_accumulators(t_late: float, tol) -> np.ndarray:
+    """Fresh accumulators: ``t_late`` starts "after the transient", ``tol`` the settling
+    tolerance per axis (see ``metrics``)."""
+    acc = np.zeros(A_SIZE)
+    acc[A_LAST_BAD:A_LAST_BAD + 3] = -1.0
+    acc[A_TOL:A_TOL + 3] = tol
+    acc[A_T_LATE] = t_late
+    acc[A_PREV_TAU:A_PREV_TAU + 3] = np.nan
+    return acc
+
+
+@njit(cache=True)
+def _accumulate(acc, t, row):
+    """Fold row ``row`` (layout ``COL``) at time t into the metric accumulators."""
+    acc[A_N] += 1.0
+    late = t >= acc[A_T_LATE]
+    if late:
+        acc[A_N_LATE] += 1.0
+    for i in range(3):
+        e = row[25 + i]
+        dt = row[31 + i] - row[34 + i]
+        acc[A_SUM_DT + i] += dt * dt
+        if abs(e) > acc[A_TOL + i]:
+            acc[A_LAST_BAD + i] = t
+        tau = row[40 + i]
+        if tau != row[37 + i]:
+            acc[A_SAT + i] += 1.0
+        if late:
+            acc[A_SUM_S1 + i] += e * e
+            if abs(e) > acc[A_MAX_S1 + i]:
+                acc[A_MAX_S1 + i] = abs(e)
+            if abs(row[28 + i]) > acc[A_MAX_S2 + i]:
+                acc[A_MAX_S2 + i] = abs(row[28 + i])
+            acc[A_SUM_DT_LATE + i] += dt * dt
+            prev = acc[A_PREV_TAU + i]
+            if prev == prev:  # not NaN: a previous late step exists
+                acc[A_TV_TAU + i] += abs(tau - prev)
+            acc[A_PREV_TAU + i] = tau
+
+
 @njit(cache=True)
 def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, kind, CP, cstate,
-               RP, h, k0, nsteps, rec, rec_every, last):
+               RP, h, k0, nsteps, rec, rec_every, last, acc):
     """Run ``nsteps`` control periods from step ``k0``; returns (steps done, status).
 
     ``env[0]`` is the gust speed (in/out). Rows with k % rec_every == 0 go to ``rec`` at row
-    k // rec_every; ``last`` always receives the newest row.
+    k // rec_every; ``last`` always receives the newest row; every row is folded into the
+    metric accumulators ``acc``.
     """
     yd = np.empty(3)
     yd1 = np.empty(3)
@@ -119,6 +168,7 @@ def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k
         last[37:40] = cout[0:3]
         last[40:43] = pout[6:9]
         last[43:46] = pout[9:12]
+        _accumulate(acc, t, last)
         if k % rec_every == 0:
             rec[k // rec_every, :] = last
         if stepf(mptr, dptr, nsub) != 0:
@@ -196,6 +246,7 @@ class Simulation:
         self.k = 0
         self.status = STATUS_OK
         self.last[:] = 0.0
+        self.acc = new_accumulators(0.5 * self.cfg.duration, SETTLE_TOL)
 
     @property
     def t(self) -> float:
@@ -213,8 +264,7 @@ class Simulation:
         c = COL[name]
         return self.last[c:c + 3].copy()
 
-    def advance(self, nsteps: int, rec: np.ndarray | None = None, rec_every: int = 1,
-                ) -> int:
+    def advance(self, nsteps: int, rec: np.ndarray | None = None, rec_every: int = 1) -> int:
         """Run ``nsteps`` control periods. Rows go to ``rec`` (indexed by k // rec_every).
 
         Raises ``SimulationError`` (with ``.step``) when the run goes numerically wrong; the
@@ -231,7 +281,7 @@ class Simulation:
                                   pl.P, self._env,
                                   np.uint64(pl.seed), self.controller.kind, self.controller.P,
                                   self.controller.state, self._RP, pl.h, self.k, int(nsteps),
-                                  rec, rec_every, self.last)
+                                  rec, rec_every, self.last, self.acc)
         self.k += done
         pl.k = self.k
         pl.gust = float(self._env[0])
@@ -247,7 +297,7 @@ class Simulation:
     def get_state(self) -> dict:
         """A snapshot to continue bit for bit (``set_state``)."""
         return {"k": self.k, "plant": self.plant.get_state(), "ctl": self.controller.state.copy(),
-                "env": self._env.copy(), "last": self.last.copy()}
+                "env": self._env.copy(), "last": self.last.copy(), "acc": self.acc.copy()}
 
     def set_state(self, st: dict) -> None:
         self.k = st["k"]
@@ -255,6 +305,7 @@ class Simulation:
         self.controller.state[:] = st["ctl"]
         self._env[:] = st["env"]
         self.last[:] = st["last"]
+        self.acc[:] = st["acc"]
         self.status = STATUS_OK
 
 
@@ -264,8 +315,13 @@ def _gains_dict(cfg: Config) -> dict:
 
 
 def run(cfg: Config, controller: Controller | None = None, *, chunk: int = 20000,
-        progress: Callable[[int, int], None] | None = None) -> Result:
+        progress: Callable[[int, int], None] | None = None,
+        stream_to: str | Path | None = None) -> Result:
     """Run ``cfg`` to its duration and return the ``Result``.
+
+    Rows are kept every ``cfg.record_stride`` steps, in memory, or with ``stream_to`` in a
+    ``.npy`` file written as the run goes (``Result.data`` is then a memory map of it).
+    Metrics are accumulated on every step whatever the stride.
 
     On a numerical failure the result holds the rows up to the failing step, with ``status``
     and ``message`` set (no exception): callers decide whether to raise
@@ -273,8 +329,13 @@ def run(cfg: Config, controller: Controller | None = None, *, chunk: int = 20000
     """
     sim = Simulation(cfg, controller)
     n = cfg.n_steps
-    every = cfg.record_every
-    rec = np.zeros(((n + every - 1) // every, N_COLS))
+    every = cfg.record_stride
+    shape = ((n + every - 1) // every, N_COLS)
+    if stream_to is not None:
+        rec = np.lib.format.open_memmap(str(stream_to), mode="w+", dtype=np.float64,
+                                        shape=shape)
+    else:
+        rec = np.zeros(shape)
     t0 = _time.perf_counter()
     status, message = STATUS_OK, ""
     try:
@@ -290,6 +351,8 @@ def run(cfg: Config, controller: Controller | None = None, *, chunk: int = 20000
     res = Result(config=cfg, data=rec[:rows], controller=sim.controller.name, status=status,
                  message=message, wall_time=_time.perf_counter() - t0)
     res.extra["settling_bounds"] = bounds_for(cfg)
+    res.extra["acc"] = sim.acc.copy()
+    res.extra["h"] = sim.h
     return res
 
 

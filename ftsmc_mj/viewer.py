@@ -676,6 +676,7 @@ class Viewer:
                                               color="red", auto_close_seconds=20.0)
             except Exception:  # noqa: BLE001
                 pass
+        self._update_status()
         self._dirty = True
 
     # ----------------------------------------------------------------- command bodies
@@ -686,11 +687,13 @@ class Viewer:
         self._paused = False
         self._anchor = (time.perf_counter(), self._sim.t)
         self._rate.clear()
+        self._update_status()
         self._dirty = True
 
     def _cmd_pause(self) -> None:
         self._paused = True
         self._rate.clear()
+        self._update_status()
         self._dirty = True
 
     def _cmd_step(self, n: int | None) -> None:
@@ -728,14 +731,14 @@ class Viewer:
         new = config.scenario(name)
         self._user_cfg = config.apply_overrides(new, {"controller": self._user_cfg.controller})
         self._pending.clear()
-        self._cmd_reset()
         self._rebuild_gains()
+        self._cmd_reset()
 
     def _cmd_controller(self, name: str) -> None:
         self._user_cfg = config.apply_overrides(self._user_cfg, {"controller": name})
         self._pending.clear()
-        self._cmd_reset()
         self._rebuild_gains()
+        self._cmd_reset()
 
     def _cmd_option(self, overrides: dict[str, Any], raise_errors: bool = False) -> None:
         """Wind/current/saturation now: a new Simulation continuing from the same state."""
@@ -1235,6 +1238,8 @@ class Viewer:
         for k, v in vals.items():
             self._set_quiet(k, v)
         for name, h in self._gain_handles.items():
+            if not hasattr(cfg.gains, name):
+                continue
             v = self._pending.get(name, getattr(cfg.gains, name))
             self._quiet.on = True
             try:

@@ -204,3 +204,21 @@ def test_make_controller_refuses_unknown():
         controller.make_controller("pid")
     with pytest.raises(ConfigError, match="gains.zeta"):
         controller.make_controller("ftsmc", {"zeta": 1})
+
+
+def test_every_step_metrics_match_full_record():
+    """Metrics accumulated on every step equal those from the full record, and stay the same
+    when only every 10th step is kept (issue 6: decimated results, exact metrics)."""
+    from ftsmc_mj import metrics
+    cfg = config.scenario("paper-4.2", duration=20.0, record_every=1)
+    full = sim.run(cfg)
+    from_acc = metrics.compute(full)
+    full.extra.pop("acc")
+    from_rows = metrics.compute(full)
+    dec = metrics.compute(sim.run(config.apply_overrides(cfg, {"record_every": 10})))
+    for key in ("settling_time", "rms_error_after_transient", "max_error_after_transient",
+                "rms_D_tilde_after_transient", "rms_D_tilde", "chatter_tv_rate",
+                "saturated_fraction", "max_abs_S2_after_transient"):
+        assert np.allclose(from_acc[key], from_rows[key], rtol=1e-9, equal_nan=True), key
+        assert np.allclose(dec[key], from_acc[key], rtol=1e-12, equal_nan=True), key
+    assert dec["metrics_on"] == "every control step"
