@@ -1,0 +1,97 @@
+"""Bad input never gives a traceback or a hang; numerical failure stops cleanly (issue 7)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ftsmc_mj import cli, config, sim
+from ftsmc_mj.validation import ConfigError
+
+FIELDS = [k for k, _ in cli._flat(config.to_dict(config.scenario("paper-4.2")))]
+FIELDS += ["gains.p", "gains.K", "gains.delta", "nonexistent", "wind.nonexistent", "", "."]
+
+VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(min_value=-1e3, max_value=1e3),
+    st.integers(min_value=-10**20, max_value=10**20),
+    st.booleans(),
+    st.text(max_size=8),
+    st.none(),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4),
+    st.lists(st.integers(-5, 5), min_size=3, max_size=3),
+    st.just([]),
+    st.just({}),
+    st.dictionaries(st.text(max_size=4), st.integers(), max_size=2),
+)
+
+TRIED = {"refused": 0, "ran": 0, "stopped": 0}
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.dictionaries(st.sampled_from(FIELDS), VALUES, min_size=1, max_size=3))
+def test_any_configuration_runs_or_is_refused_clearly(overrides):
+    try:
+        cfg = config.apply_overrides(config.scenario("paper-4.2"), overrides)
+    except ConfigError as exc:
+        TRIED["refused"] += 1
+        assert exc.field and str(exc).startswith(exc.field)
+        assert exc.allowed
+        return
+    # valid: a very short run must either complete or stop with a reason
+    cfg = config.apply_overrides(cfg, {"duration": min(cfg.duration, 20 * cfg.control_period)})
+    res = sim.run(cfg)
+    if res.complete:
+        TRIED["ran"] += 1
+        assert np.all(np.isfinite(res.data))
+    else:
+        TRIED["stopped"] += 1
+        assert "stopped at step" in res.message
+
+
+def test_report_how_many_cases_were_tried():
+    total = sum(TRIED.values())
+    assert total == 0 or total >= 400
+    print(f"hypothesis configurations: {TRIED}")
+
+
+def test_numerical_blow_up_stops_with_message_and_keeps_files(tmp_path, capsys):
+    """An Euler-unstable observer gain (hK = 2.5 > 2) makes the command grow without bound;
+    the run stops at the step where it leaves the plant's range (step 26), says what and
+    when, exits 3 and keeps the rows up to there, readable."""
+    out = tmp_path / "boom"
+    code = cli.main(["run", "--scenario", "paper-4.1", "--set", "gains.K=2500", "--out",
+                     str(out), "--quiet", "--no-figures"])
+    err = capsys.readouterr().err
+    assert code == 3
+    assert "stopped at step" in err and "t = " in err and "wrote complete files" in err
+    data = np.load(out / "results.npz")
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["status"] != 0 and m["steps"] == len(data["t"]) > 0
+    assert np.all(np.isfinite(data["eta"]))
+    assert data["t"][-1] < 10.0
+    assert "step 26 " in err
+
+
+def test_state_bound_is_enforced():
+    s = sim.Simulation(config.scenario("calm", eta_dot0=(0.0, 0.0, 0.0)))
+    s.plant.data.qvel[0] = 150.0  # 150 m/s: beyond the stated physical bound
+    with pytest.raises(sim.SimulationError, match="physical bounds"):
+        s.advance(1)
+
+
+@pytest.mark.parametrize("over, field", [
+    ({"eta0": [math.nan, 0, 0]}, "eta0"), ({"eta0": [1, 2]}, "eta0"),
+    ({"control_period": 0.0015}, "control_period"), ({"seed": -1}, "seed"),
+    ({"scenario": ""}, "scenario"), ({"reference.radius": 0}, "reference.radius"),
+    ({"saturation.tau_max": [1, 1]}, "saturation.tau_max"),
+])
+def test_specific_refusals_name_the_field(over, field):
+    with pytest.raises(ConfigError) as exc:
+        config.apply_overrides(config.scenario("paper-4.2"), over)
+    assert exc.value.field == field
