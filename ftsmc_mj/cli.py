@@ -108,6 +108,26 @@ def parser() -> argparse.ArgumentParser:
                           "(default: the checkout's docs/ if present)")
     rep.add_argument("--no-docs", action="store_true", help="do not touch docs/")
     rep.add_argument("--quiet", action="store_true", help="no progress output")
+    sw = sub.add_parser("sweep", help="parameter sweeps and Monte Carlo runs (table + plots)",
+                        epilog=epilog, formatter_class=fmt)
+    sw.add_argument("--scenario", default="paper-4.2", help="scenario preset (paper-4.2)")
+    sw.add_argument("--grid", action="append", default=[], metavar="KEY=a:b:n|v1,v2",
+                    help="a swept field: n values from a to b, or a list (repeatable)")
+    sw.add_argument("--seeds", default="0:1", help="gust seeds a:b (b excluded) or a list "
+                    "(default 0:1)")
+    sw.add_argument("--sample", action="append", default=[], metavar="KEY=lo:hi",
+                    help="a field drawn uniformly from [lo, hi] (repeatable)")
+    sw.add_argument("--samples", type=int, default=0, help="number of random draws (0)")
+    sw.add_argument("--sample-seed", type=int, default=0, help="seed of the draws (0)")
+    sw.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="a field fixed for every run, e.g. duration=30")
+    sw.add_argument("--out", type=Path, default=Path("runs/sweep"), help="output folder")
+    sw.add_argument("--workers", type=int, default=None,
+                    help="worker processes (default: one per core)")
+    sw.add_argument("--backend", default="local", help="local (default) or ray")
+    sw.add_argument("--address", default=None, help="Ray cluster address (default: local)")
+    sw.add_argument("--no-plots", action="store_true", help="do not write plots/*.png")
+    sw.add_argument("--quiet", action="store_true", help="no progress output")
     sub.add_parser("scenarios", help="list the scenarios")
     return ap
 
@@ -283,6 +303,9 @@ def main(argv: list[str] | None = None) -> int:
             for k, v in cfgmod.SCENARIO_HELP.items():
                 print(f"{k:10s} {v}")
             return 0
+        if ns.cmd == "sweep":
+            from . import sweep
+            return sweep.main(ns)
         return {"run": cmd_run, "compare": cmd_compare, "reproduce": cmd_reproduce}[ns.cmd](ns)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -1,0 +1,340 @@
+"""Parameter sweeps and Monte Carlo runs: ``python -m ftsmc_mj sweep``.
+
+A sweep is the cartesian product of ``--grid KEY=SPEC`` axes (``wind.speed=0:30:7`` is 7
+values from 0 to 30; ``controller=ftsmc,dobsmc`` a list), random ``--sample KEY=lo:hi`` draws
+(``--samples N`` of them, uniform, from ``--sample-seed``) and ``--seeds a:b`` (the gust
+seeds). Each run is one ``sim.run`` of the scenario with those overrides.
+
+* **Parallel by default**: a process pool with one worker per core (``--workers``);
+  ``--backend ray [--address ...]`` sends the same runs to a Ray cluster (optional extra).
+* **Resumable**: each finished run writes ``rows/<id>.json`` atomically (the id hashes the
+  run's overrides); re-running with the same ``--out`` skips those. An interrupted sweep
+  loses only the runs in flight.
+* **Failures are rows too**: a bad combination (``ConfigError``) or a numerical blow-up is
+  recorded with ``status`` ≠ 0 and its ``reason``; the sweep goes on.
+* **Outputs**: ``table.parquet`` (one row per run: parameters, metrics per axis, status,
+  wall time; readable by pandas and polars) and ``plots/*.png`` (metric against each swept
+  number, mean and min–max over seeds, one curve per controller).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import config as cfgmod
+from .validation import ConfigError, check_choice
+
+AXES = ("n", "e", "psi")
+PLOT_METRICS = ("max_error_after_transient", "rms_error_after_transient", "chatter_tv_rate")
+
+
+def parse_grid(spec: str) -> tuple[str, list]:
+    """``KEY=a:b:n`` (n values from a to b), ``KEY=x,y,z`` or ``KEY=x`` (TOML values)."""
+    if "=" not in spec:
+        raise ConfigError("--grid", "expects KEY=a:b:n or KEY=v1,v2,...", spec)
+    key, val = (s.strip() for s in spec.split("=", 1))
+    if not key:
+        raise ConfigError("--grid", "needs a field name before '='", spec)
+    parts = val.split(":")
+    if len(parts) == 3:
+        try:
+            a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+        except ValueError:
+            raise ConfigError(f"--grid {key}", "a:b:n needs two numbers and a count",
+                              val) from None
+        if not (1 <= n <= 100_000) or not (math.isfinite(a) and math.isfinite(b)):
+            raise ConfigError(f"--grid {key}", "a:b:n needs finite a, b and 1 ≤ n ≤ 100000",
+                              val)
+        return key, [float(x) for x in np.linspace(a, b, n)]
+    values = [cfgmod.parse_value(v.strip()) for v in val.split(",") if v.strip()]
+    if not values:
+        raise ConfigError(f"--grid {key}", "needs at least one value", val)
+    return key, values
+
+
+def parse_seeds(spec: str) -> list[int]:
+    """``a:b`` → a … b−1, or ``s1,s2,...``."""
+    try:
+        if ":" in spec:
+            a, b = (int(x) for x in spec.split(":"))
+            if not 0 <= a < b <= a + 1_000_000:
+                raise ValueError
+            return list(range(a, b))
+        return [int(x) for x in spec.split(",")]
+    except ValueError:
+        raise ConfigError("--seeds", "expects a:b (0 ≤ a < b) or a list of integers",
+                          spec) from None
+
+
+def parse_sample(spec: str) -> tuple[str, float, float]:
+    key, _, rng = spec.partition("=")
+    try:
+        lo, hi = (float(x) for x in rng.split(":"))
+    except ValueError:
+        raise ConfigError("--sample", "expects KEY=lo:hi", spec) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi) or not key.strip():
+        raise ConfigError("--sample", "expects KEY=lo:hi with finite lo ≤ hi", spec)
+    return key.strip(), lo, hi
+
+
+def run_id(overrides: dict) -> str:
+    """A stable id for a run's overrides (order-independent)."""
+    return hashlib.sha1(json.dumps(overrides, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def make_jobs(scenario: str, grids: list[tuple[str, list]], seeds: list[int],
+              samples: list[tuple[str, float, float]] = (), n_samples: int = 0,
+              sample_seed: int = 0, fixed: dict | None = None) -> list[dict]:
+    """Every run's overrides; one dict each (``scenario`` included)."""
+    check_choice("--scenario", scenario, tuple(cfgmod.SCENARIOS))
+    keys = [k for k, _ in grids]
+    if len(set(keys)) != len(keys):
+        raise ConfigError("--grid", "a field appears twice", keys)
+    combos = list(itertools.product(*[v for _, v in grids])) if grids else [()]
+    draws: list[dict] = [{}]
+    if samples and n_samples > 0:
+        rng = np.random.default_rng(sample_seed)
+        draws = [{k: float(rng.uniform(lo, hi)) for k, lo, hi in samples}
+                 for _ in range(n_samples)]
+    jobs = []
+    for combo in combos:
+        for draw in draws:
+            for seed in seeds:
+                ov = dict(fixed or {})
+                ov.update(dict(zip(keys, combo)))
+                ov.update(draw)
+                ov["seed"] = seed
+                jobs.append({"scenario": scenario, "overrides": ov})
+    return jobs
+
+
+def run_one(job: dict) -> dict:
+    """Run one job; never raises: failures come back as a row with status and reason."""
+    from . import sim
+    from .metrics import compute
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"id": run_id({"scenario": job["scenario"], **job["overrides"]}),
+                           "scenario": job["scenario"]}
+    for k, v in job["overrides"].items():
+        row[f"param.{k}"] = v if not isinstance(v, (list, dict)) else json.dumps(v)
+    try:
+        cfg = cfgmod.apply_overrides(cfgmod.scenario(job["scenario"]), job["overrides"])
+        res = sim.run(cfg)
+        m = compute(res)
+        row["status"] = int(res.status)
+        row["reason"] = res.message
+        row["controller"] = cfg.controller
+        for key, val in m.items():
+            if isinstance(val, list) and len(val) == 3:
+                for a, x in zip(AXES, val):
+                    row[f"{key}.{a}"] = float(x)
+            elif isinstance(val, (int, float, bool)):
+                row[key] = val
+        b = res.extra.get("settling_bounds", {})
+        row["t1"], row["t2"] = b.get("t1", math.nan), b.get("t2", math.nan)
+    except ConfigError as exc:
+        row["status"] = 2
+        row["reason"] = str(exc)
+    except Exception as exc:  # a crash in one run must not stop the sweep
+        row["status"] = 4
+        row["reason"] = f"{type(exc).__name__}: {exc}"
+    row["wall_time"] = time.perf_counter() - t0
+    return row
+
+
+def _write_row(rows_dir: Path, row: dict) -> None:
+    tmp = rows_dir / f".{row['id']}.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(row, allow_nan=True))
+    os.replace(tmp, rows_dir / f"{row['id']}.json")
+
+
+def load_rows(rows_dir: Path) -> list[dict]:
+    rows = []
+    for p in sorted(rows_dir.glob("*.json")):
+        try:
+            rows.append(json.loads(p.read_text()))
+        except (OSError, json.JSONDecodeError):
+            continue  # never half-written (atomic), but be safe
+    return rows
+
+
+def write_table(rows: list[dict], path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    cols = sorted({k for r in rows for k in r})
+    data = {}
+    for c in cols:
+        vals = [r.get(c) for r in rows]
+        if all(v is None or isinstance(v, (int, float)) and not isinstance(v, bool)
+               for v in vals):
+            data[c] = pa.array([math.nan if v is None else float(v) for v in vals],
+                               pa.float64())
+        else:
+            data[c] = pa.array([None if v is None else str(v) for v in vals], pa.string())
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    pq.write_table(pa.table(data), tmp)
+    os.replace(tmp, path)
+
+
+class _Progress:
+    def __init__(self, total: int, quiet: bool) -> None:
+        self.total, self.quiet, self.t0 = total, quiet, time.perf_counter()
+        self.done = self.failed = 0
+
+    def update(self, row: dict) -> None:
+        self.done += 1
+        self.failed += row.get("status", 0) != 0
+        if self.quiet:
+            return
+        el = time.perf_counter() - self.t0
+        sys.stderr.write(f"\rruns {self.done}/{self.total} done, {self.failed} failed, "
+                         f"{self.done / max(el, 1e-9):.1f} runs/s, {el:.0f} s ")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if not self.quiet and self.done:
+            sys.stderr.write("\n")
+
+
+def execute(jobs: list[dict], out: Path, *, workers: int | None = None,
+            backend: str = "local", address: str | None = None, quiet: bool = False
+            ) -> tuple[int, int]:
+    """Run the jobs not done yet; returns (ran now, skipped as done)."""
+    rows_dir = out / "rows"
+    rows_dir.mkdir(parents=True, exist_ok=True)
+    done = {p.stem for p in rows_dir.glob("*.json")}
+    todo = [j for j in jobs
+            if run_id({"scenario": j["scenario"], **j["overrides"]}) not in done]
+    prog = _Progress(len(todo), quiet)
+    try:
+        if backend == "ray":
+            _execute_ray(todo, rows_dir, address, prog)
+        elif workers == 1 or len(todo) <= 1:
+            for j in todo:
+                row = run_one(j)
+                _write_row(rows_dir, row)
+                prog.update(row)
+        else:
+            _execute_pool(todo, rows_dir, workers or os.cpu_count() or 1, prog)
+    finally:
+        prog.close()
+    return len(todo), len(jobs) - len(todo)
+
+
+def _execute_pool(todo, rows_dir, workers, prog) -> None:
+    import multiprocessing as mp
+    ctx = mp.get_context("spawn")  # no fork of MuJoCo/numba state
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        pending = {pool.submit(run_one, j) for j in todo[: 4 * workers]}
+        queue = iter(todo[4 * workers:])
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in finished:
+                row = f.result()
+                _write_row(rows_dir, row)
+                prog.update(row)
+                nxt = next(queue, None)
+                if nxt is not None:
+                    pending.add(pool.submit(run_one, nxt))
+
+
+def _execute_ray(todo, rows_dir, address, prog) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("--backend", "ray is not installed: pip install 'ftsmc-mj[ray]'",
+                          "ray") from None
+    started = False
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        remote = ray.remote(run_one)
+        refs = [remote.remote(j) for j in todo]
+        while refs:
+            ready, refs = ray.wait(refs, num_returns=1)
+            for r in ready:
+                row = ray.get(r)
+                _write_row(rows_dir, row)
+                prog.update(row)
+    finally:
+        if started and address is None:
+            ray.shutdown()
+
+
+def summary_plots(rows: list[dict], out: Path, grid_keys: list[str]) -> list[Path]:
+    """Metric against each numeric swept parameter: mean and min–max band over seeds."""
+    from . import figures
+    plt = figures.plt
+    files = []
+    ok = [r for r in rows if r.get("status") == 0]
+    out.mkdir(parents=True, exist_ok=True)
+    for key in grid_keys:
+        col = f"param.{key}"
+        xs = [r.get(col) for r in ok]
+        if not xs or not all(isinstance(x, (int, float)) for x in xs):
+            continue
+        fig, axes = plt.subplots(len(PLOT_METRICS), 1, figsize=(7, 7), sharex=True, dpi=80)
+        for ax, met in zip(axes, PLOT_METRICS):
+            for ctl in sorted({r.get("controller", "?") for r in ok}):
+                sel = [r for r in ok if r.get("controller") == ctl]
+                px = sorted({r[col] for r in sel})
+                y = [[max(r.get(f"{met}.{a}", math.nan) for a in AXES[:2]) for r in sel
+                      if r[col] == x] for x in px]
+                mean = [np.mean(v) for v in y]
+                ax.plot(px, mean, marker="o", label=f"{ctl} (mean over seeds)")
+                ax.fill_between(px, [min(v) for v in y], [max(v) for v in y], alpha=0.25)
+            ax.set_ylabel(f"{met} max(n, e)\n(m or N/s)")
+            ax.set_yscale("log")
+            ax.grid(alpha=0.3)
+        axes[-1].set_xlabel(key)
+        axes[0].legend(fontsize=8)
+        axes[0].set_title(f"sweep over {key}: {len(ok)} runs")
+        files.append(figures._save(fig, out / f"{key.replace('.', '_')}.png"))
+    return files
+
+
+def main(ns) -> int:
+    """The ``sweep`` command (``cli`` parses the flags)."""
+    grids = [parse_grid(g) for g in ns.grid]
+    seeds = parse_seeds(ns.seeds)
+    samples = [parse_sample(s) for s in ns.sample]
+    if ns.workers is not None and not 1 <= ns.workers <= 256:
+        raise ConfigError("--workers", "must be in [1, 256]", ns.workers)
+    if ns.backend not in ("local", "ray"):
+        raise ConfigError("--backend", "must be local or ray", ns.backend)
+    fixed = {}
+    for item in ns.sets:
+        k, _, v = item.partition("=")
+        fixed[k.strip()] = cfgmod.parse_value(v.strip())
+    jobs = make_jobs(ns.scenario, grids, seeds, samples, ns.samples, ns.sample_seed, fixed)
+    # a misspelt field would make every run fail: refuse it before starting
+    try:
+        cfgmod.apply_overrides(cfgmod.scenario(ns.scenario), jobs[0]["overrides"])
+    except ConfigError as exc:
+        if "unknown field" in exc.allowed:
+            raise
+    from .output import prepare_out
+    out = prepare_out(ns.out)
+    ran, skipped = execute(jobs, out, workers=ns.workers, backend=ns.backend,
+                           address=ns.address, quiet=ns.quiet)
+    rows = load_rows(out / "rows")
+    write_table(rows, out / "table.parquet")
+    if not ns.no_plots:
+        summary_plots(rows, out / "plots", [k for k, _ in grids] + [k for k, *_ in samples])
+    failed = sum(r.get("status") != 0 for r in rows)
+    if not ns.quiet:
+        print(f"{len(rows)} runs in {out / 'table.parquet'} ({ran} ran now, {skipped} already "
+              f"done, {failed} failed)")
+    return 0

@@ -1,0 +1,101 @@
+"""Sweeps: one row per run with the right values, resume, failures recorded, Ray = local."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from ftsmc_mj import cli, sweep
+from ftsmc_mj.validation import ConfigError
+
+
+def _rows(path) -> list[dict]:
+    t = pq.read_table(path)
+    d = t.to_pydict()
+    return [{k: d[k][i] for k in d} for i in range(t.num_rows)]
+
+
+def test_grid_parsing():
+    assert sweep.parse_grid("wind.speed=0:30:7") == ("wind.speed", [0, 5, 10, 15, 20, 25, 30])
+    assert sweep.parse_grid("controller=ftsmc,dobsmc") == ("controller", ["ftsmc", "dobsmc"])
+    assert sweep.parse_seeds("0:100") == list(range(100))
+    for bad in ("wind.speed", "=1,2", "x=0:1:0", "x=a:b:3"):
+        with pytest.raises(ConfigError):
+            sweep.parse_grid(bad)
+    with pytest.raises(ConfigError):
+        sweep.parse_seeds("5:1")
+
+
+def test_sweep_table_resume_and_failures(tmp_path, capsys):
+    """2 speeds × 2 observer gains (one Euler-unstable: it must fail) × 2 seeds = 8 rows;
+    re-running skips all 8."""
+    out = tmp_path / "sw"
+    argv = ["sweep", "--scenario", "paper-4.1", "--grid", "wind.speed=5:15:2",
+            "--grid", "gains.K=1,2500", "--seeds", "0:2", "--set", "duration=0.5",
+            "--out", str(out), "--workers", "2", "--quiet"]
+    assert cli.main(argv) == 0
+    rows = _rows(out / "table.parquet")
+    assert len(rows) == 8
+    combos = {(r["param.wind.speed"], r["param.gains.K"], r["param.seed"]) for r in rows}
+    assert combos == {(s, k, seed) for s in (5.0, 15.0) for k in (1.0, 2500.0)
+                      for seed in (0.0, 1.0)}
+    for r in rows:
+        if r["param.gains.K"] == 2500:
+            assert r["status"] != 0 and "stopped at step" in r["reason"]
+        else:
+            assert r["status"] == 0 and r["max_error_after_transient.n"] >= 0
+    # seeds really change the gusts: same parameters, different seed, different metrics
+    a = [r for r in rows if r["param.gains.K"] == 1 and r["param.wind.speed"] == 15]
+    assert a[0]["rms_D_tilde.n"] != a[1]["rms_D_tilde.n"]
+    assert (out / "plots" / "wind_speed.png").exists()
+    capsys.readouterr()
+    assert cli.main(argv[:-1]) == 0  # not quiet: it reports what it skipped
+    assert "0 ran now, 8 already done" in capsys.readouterr().out
+    assert len(_rows(out / "table.parquet")) == 8
+
+
+def test_resume_after_partial(tmp_path):
+    out = tmp_path / "sw"
+    jobs = sweep.make_jobs("calm", [("reference.radius", [100.0, 150.0, 200.0])], [0],
+                           fixed={"duration": 0.2})
+    ran, skipped = sweep.execute(jobs[:1], out, workers=1, quiet=True)
+    assert (ran, skipped) == (1, 0)
+    ran, skipped = sweep.execute(jobs, out, workers=1, quiet=True)
+    assert (ran, skipped) == (2, 1)
+
+
+def test_misspelt_field_refused_before_running(tmp_path, capsys):
+    out = tmp_path / "never"
+    code = cli.main(["sweep", "--grid", "wind.sped=1,2", "--out", str(out), "--quiet"])
+    assert code == 2 and "wind.sped" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_ray_backend_gives_the_same_table(tmp_path):
+    ray = pytest.importorskip("ray")
+    jobs = sweep.make_jobs("calm", [("wind.speed", [0.0, 10.0])], [0, 1],
+                           fixed={"duration": 0.2})
+    sweep.execute(jobs, tmp_path / "local", workers=1, quiet=True)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        sweep.execute(jobs, tmp_path / "ray", backend="ray", quiet=True)
+    finally:
+        ray.shutdown()
+    a = {r["id"]: r for r in sweep.load_rows(tmp_path / "local" / "rows")}
+    b = {r["id"]: r for r in sweep.load_rows(tmp_path / "ray" / "rows")}
+    assert a.keys() == b.keys() and len(a) == 4
+    for k in a:
+        for col in a[k]:
+            if col != "wall_time":
+                va, vb = a[k][col], b[k][col]
+                assert va == vb or (isinstance(va, float) and np.isnan(va) and np.isnan(vb)), col
+
+
+def test_cli_namespace_has_every_sweep_flag():
+    ns = cli.parser().parse_args(["sweep"])
+    assert isinstance(ns, argparse.Namespace)
+    for flag in ("grid", "seeds", "sample", "samples", "workers", "backend", "address", "out"):
+        assert hasattr(ns, flag)
