@@ -312,6 +312,8 @@ def apply_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
         if not isinstance(key, str) or not key:
             raise ConfigError("override", "keys must be dotted field names", key)
         parts = key.split(".")
+        if not all(parts):
+            raise ConfigError(key, "must be a dotted field name such as wind.speed")
         if parts[0] == "controller":
             controller = value
         if parts[0] == "gains":

@@ -131,8 +131,8 @@ def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k
     """Run ``nsteps`` control periods from step ``k0``; returns (steps done, status).
 
     ``env[0]`` is the gust speed (in/out). Rows with k % rec_every == 0 go to ``rec`` at row
-    k // rec_every; ``last`` always receives the newest row; every row is folded into the
-    metric accumulators ``acc``.
+    k // rec_every when that row exists (rec_every = 0: none); ``last`` always receives the
+    newest row; every row is folded into the metric accumulators ``acc``.
     """
     yd = np.empty(3)
     yd1 = np.empty(3)
@@ -169,8 +169,10 @@ def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k
         last[40:43] = pout[6:9]
         last[43:46] = pout[9:12]
         _accumulate(acc, t, last)
-        if k % rec_every == 0:
-            rec[k // rec_every, :] = last
+        if rec_every > 0 and k % rec_every == 0:
+            r = k // rec_every
+            if r < rec.shape[0]:  # numba does not bounds-check: never write past the end
+                rec[r, :] = last
         if stepf(mptr, dptr, nsub) != 0:
             return j + 1, STATUS_WARNING
         env[0] = plant_post_step(P, env[0], seed, k)
@@ -274,7 +276,9 @@ class Simulation:
             raise SimulationError("the simulation stopped earlier; reset() it", self.k, self.t)
         if rec is None:
             rec = np.empty((0, N_COLS))
-            rec_every = 1 << 62
+            rec_every = 0
+        elif rec.ndim != 2 or rec.shape[1] != N_COLS or rec.dtype != np.float64:
+            raise ValueError(f"rec must be a float64 array of shape (rows, {N_COLS})")
         pl = self.plant
         done, status = _run_chunk(self._step, pl.model._address, pl.data._address, pl.n_sub,
                                   pl.data.qpos, pl.data.qvel, pl.data.ctrl, pl.data.userdata,
