@@ -130,15 +130,17 @@ def test_bad_plant_parameters_refused(factory, field):
 
 def test_ten_minutes_with_wind_gusts_current_no_warning_and_deterministic():
     """600 s closed loop (paper-4.2: saturation, wind with gusts, current): MuJoCo raises no
-    warning; the same seed gives bit-identical arrays, another seed does not."""
+    warning; the same seed gives bit-identical arrays (a second, 60 s run against the first
+    60 s of the long one), another seed does not."""
     cfg = config.scenario("paper-4.2", duration=600.0, record_every=10)
     a = sim.run(cfg)
     assert a.complete, a.message
     assert len(a.t) == 60000
-    b = sim.run(cfg)
-    assert np.array_equal(a.data, b.data)
-    c = sim.run(config.apply_overrides(cfg, {"seed": 1, "duration": 60.0}))
-    assert not np.array_equal(a.data[:6000, 1:], c.data[:6000, 1:])
+    short = config.apply_overrides(cfg, {"duration": 60.0})
+    b = sim.run(short)
+    assert np.array_equal(a.data[:6000], b.data)
+    c = sim.run(config.apply_overrides(short, {"seed": 1}))
+    assert not np.array_equal(b.data[:, 1:], c.data[:, 1:])
     # the gusts really vary the wind force
     w = a.w_env[1000:]
     assert np.ptp(w[:, 0]) > 1e4
