@@ -95,3 +95,16 @@ def test_specific_refusals_name_the_field(over, field):
     with pytest.raises(ConfigError) as exc:
         config.apply_overrides(config.scenario("paper-4.2"), over)
     assert exc.value.field == field
+
+
+def test_same_seed_same_results_across_processes(tmp_path):
+    """A run in another process (CLI) equals the same configuration run here, bit for bit."""
+    import subprocess
+    import sys
+    out = tmp_path / "p"
+    subprocess.run([sys.executable, "-m", "ftsmc_mj", "run", "--duration", "2", "--seed", "7",
+                    "--out", str(out), "--no-rrd", "--no-figures", "--quiet"], check=True)
+    here = sim.run(config.scenario("paper-4.2", duration=2.0, seed=7))
+    there = np.load(out / "results.npz")
+    for name, arr in here.arrays().items():
+        assert np.array_equal(arr, there[name]), name
