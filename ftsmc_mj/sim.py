@@ -125,7 +125,7 @@ def _accumulate(acc, t, row):
             acc[A_PREV_TAU + i] = tau
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, kind, CP, cstate,
                RP, h, k0, nsteps, rec, rec_every, last, acc):
     """Run ``nsteps`` control periods from step ``k0``; returns (steps done, status).
@@ -257,7 +257,13 @@ class Simulation:
 
     @property
     def h(self) -> float:
+        """Control period (s)."""
         return self.plant.h
+
+    @property
+    def gust(self) -> float:
+        """The current gust speed added to the mean wind (m/s)."""
+        return float(self._env[0])
 
     def row(self, name: str) -> np.ndarray:
         """The newest recorded value of channel ``name`` (a copy)."""

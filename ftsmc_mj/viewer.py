@@ -12,8 +12,8 @@ scene's up direction is −z. The hull frame ``/vessel`` sits at (n, e, 0) rotat
 force are drawn in the body frame: X and Y as one arrow from amidships, the yaw moment N as a
 couple of two equal and opposite side forces N / (0.9 L) at bow and stern. Arrow lengths are
 logarithmic, ``20 m × log10(1 + |F| / 10 kN)``, because the forces span 1e4–1e14 N.
-Wind points where the air goes (the config's direction is where it comes *from*), current
-where the water goes; both arrows are 4 m per m/s (wind) and 60 m per m/s (current).
+The wind arrow points where the air goes (the config's direction is where it comes *from*),
+4 m per m/s; the current arrow where the water goes, 60 m per m/s.
 
 Timing. A background thread runs frames at ``frame_rate`` (30 Hz): it advances the simulation
 towards ``speed`` × wall time, then sends one batched scene update (``server.atomic()``);
@@ -21,7 +21,7 @@ charts and tables go out every third frame. viser's outgoing buffer replaces sta
 so a slow or vanished browser never holds the simulation back, and any number of browsers
 can watch (each may follow the ship with its own camera). The control period h is chosen
 from the speed when a run starts (``control_period_for``): the paper's 1 ms up to 40×
-(~60× is the most a core reaches at 1 ms), 5 ms up to 200×, 10 ms beyond; above 1 ms the
+(60–75× is the most a core reaches at 1 ms), 5 ms up to 100×, 10 ms beyond; above 1 ms the
 MuJoCo step equals h (one RK4 step per control period). Changing it needs a reset.
 
 Which settings apply when. Wind, gusts, current and saturation apply at once: the viewer
@@ -64,12 +64,11 @@ SLOW_EVERY = 3             # charts and tables every 3rd frame (~10 Hz)
 TRAIL_EVERY = 5            # the trail every 5th frame (~6 Hz)
 TRAIL_POINTS = 2000        # cap on the travelled-path polyline
 TRAIL_SPACING = 0.5        # m between trail points
-CHART_POINTS = 500         # samples in a chart's rolling window
-CHART_WINDOW = 30.0        # s of simulated time shown by default
+CHART_POINTS = 300         # samples in a chart's rolling window
+CHART_WINDOW = 30.0        # s of simulated time shown (at least; 2 × speed by default)
 #: (up to this speed, use this control period h in s)
-H_TIERS = ((40.0, 0.001), (200.0, 0.005), (math.inf, 0.01))
+H_TIERS = ((40.0, 0.001), (100.0, 0.005), (math.inf, 0.01))
 H_CHOICES = {"1 ms": 0.001, "2 ms": 0.002, "5 ms": 0.005, "10 ms": 0.01}
-_NO_STATE = 1 << 62        # rec_every that records nothing (k // _NO_STATE == 0 for any k)
 
 #: channels sampled for charts and the rerun file, in this order after ``t``
 SAMPLED = ("eta", "eta_d", "S1", "S2", "D_hat", "D_true", "tau_cmd", "tau", "w_env")
@@ -99,11 +98,6 @@ def with_period(cfg: Config, h: float) -> Config:
 def force_arrow_length(f: float | np.ndarray) -> np.ndarray:
     """Drawn arrow length (m) for a force magnitude |f| (N): 20 m × log10(1 + |f| / 10 kN)."""
     return 20.0 * np.log10(1.0 + np.abs(f) / 1e4)
-
-
-def _rz(psi: float) -> np.ndarray:
-    c, s = math.cos(psi), math.sin(psi)
-    return np.array([[c, -s], [s, c]])
 
 
 def _wxyz(psi: float) -> np.ndarray:
@@ -179,6 +173,9 @@ GAIN_RANGES: dict[str, tuple[float, float]] = {
 DIAG_RANGE = (1e-6, 1e12)
 INT_RANGE = (1, 999)
 CHOICES = {"singular": ("paper", "floor")}
+GAIN_LABELS = {"beta": "β", "eps": "ε", "alpha1": "α1", "beta1": "β1", "delta": "δ", "mu": "μ",
+               "lam": "λ", "eta": "η (switching)", "s1_floor": "S1 floor",
+               "boundary_layer": "boundary layer φ", "singular": "singular term"}
 
 
 def gain_fields(gains: Any) -> list[tuple[str, str, Any]]:
@@ -350,6 +347,8 @@ class Viewer:
         self._scene: dict[str, Any] = {}
         self._gain_handles: dict[str, Any] = {}
         self._frames = 0
+        #: wall seconds the frame thread spent simulating and publishing, and its frame count
+        self.timing = {"simulate": 0.0, "publish": 0.0, "frames": 0}
         self._dirty = True
         self._note = ""
         self._rec_last = 0.0
@@ -357,14 +356,14 @@ class Viewer:
         self._rec: RerunRecorder | None = None
         self._cost = collections.deque(maxlen=60)   # (steps, wall s) of recent advance calls
         self._rate = collections.deque(maxlen=2 * int(frame_rate))  # (wall, sim t)
-        self._chart_window = CHART_WINDOW
+        # the charts show ~2 wall seconds, and at least 30 simulated ones
+        self._chart_window = min(3600.0, max(CHART_WINDOW, 2.0 * self._speed))
         self._samples: collections.deque = collections.deque(maxlen=CHART_POINTS)
         self._trail: list[np.ndarray] = []
         self._trail_dirty = False
         self._last_ship = np.zeros(3)
         self._cfg = with_period(self._user_cfg, self._period())
         self._sim = sim.Simulation(self._cfg)
-        self._scratch = np.zeros((1, sim.N_COLS))  # see _advance: never pass rec=None
         self._sample_every = 1
         self._new_run()
 
@@ -537,6 +536,8 @@ class Viewer:
     # ----------------------------------------------------------------- commands plumbing
     def _post(self, fn: Callable[[], Any]) -> None:
         """Run ``fn`` on the frame thread (from GUI callbacks; never blocks viser)."""
+        if self._stop_evt.is_set():
+            return   # shutting down: e.g. the disconnect callbacks of server.stop()
         if self.running:
             self._commands.put((fn, None))
             self._wake.set()
@@ -579,13 +580,19 @@ class Viewer:
         next_t = time.perf_counter()
         while not self._stop_evt.is_set():
             try:
+                w0 = time.perf_counter()
                 self._drain_commands()
                 frame_end = next_t + period
                 if not self._paused and self._error is None:
                     self._advance_paced(frame_end, deadline=frame_end - 0.004)
+                w1 = time.perf_counter()
                 self._publish()
                 if self._rec is not None:
                     self._rec_flush_if_due()
+                w2 = time.perf_counter()
+                self.timing["simulate"] += w1 - w0
+                self.timing["publish"] += w2 - w1
+                self.timing["frames"] += 1
             except Exception:  # noqa: BLE001 - keep serving; show what happened
                 self._fail(f"viewer error: {traceback.format_exc(limit=3)}")
             next_t += period
@@ -628,9 +635,7 @@ class Viewer:
             m = min(n - done, self._sample_every - s.k % self._sample_every)
             t0 = time.perf_counter()
             try:
-                # Always pass a one-row buffer with a huge rec_every: with rec=None,
-                # Simulation.advance writes row 0 of a zero-row array at k = 0 (heap damage).
-                s.advance(m, self._scratch, _NO_STATE)
+                s.advance(m)
             except SimulationError as exc:
                 self._fail(str(exc))
                 break
@@ -719,8 +724,11 @@ class Viewer:
             over = {f"gains.{k}": v for k, v in self._pending.items()}
             self._user_cfg = config.apply_overrides(self._user_cfg, over)  # checked on entry
             self._pending.clear()
-        self._cfg = with_period(self._user_cfg, self._period())
-        self._sim = sim.Simulation(self._cfg)
+        cfg = with_period(self._user_cfg, self._period())
+        new = sim.Simulation(cfg)
+        # the simulation first: another thread that sees the new cfg sees the new run too
+        self._sim = new
+        self._cfg = cfg
         self._error = None
         self._new_run()
         if self._rec is not None:
@@ -777,6 +785,13 @@ class Viewer:
         try:
             config.apply_overrides(self._user_cfg, {f"gains.{k}": v for k, v in trial.items()})
         except ConfigError as exc:
+            h = self._gain_handles.get(name)
+            if h is not None:   # put the widget back to what is staged or running
+                self._quiet.on = True
+                try:
+                    h.value = self._pending.get(name, current)
+                finally:
+                    self._quiet.on = False
             self._gains_note(f"⚠ not staged: {exc}")
             if raise_errors:
                 raise
@@ -813,17 +828,15 @@ class Viewer:
         srv.initial_camera.look_at = tuple(centre)
         srv.initial_camera.near = 1.0
         srv.initial_camera.far = 20000.0
-        sc.add_light_hemisphere("/lights/sky", intensity=1.0)
-        half = 1500.0
-        wv = np.array([[-half, -half, 0.05], [half, -half, 0.05], [half, half, 0.05],
-                       [-half, half, 0.05]]) + [ref.center_n, ref.center_e, 0.0]
-        sc.add_mesh_simple("/water/plane", wv, np.array([[0, 1, 2], [0, 2, 3]]),
-                           color=(30, 90, 150), side="double", receive_shadow=False,
-                           cast_shadow=False)
-        sc.add_grid("/water/grid", width=2 * half, height=2 * half, plane="xy", cell_size=25.0,
-                    section_size=100.0, cell_color=(70, 130, 190),
-                    section_color=(120, 170, 220), position=(ref.center_n, ref.center_e, -0.1),
-                    fade_distance=4000.0)
+        sc.configure_default_lights(True, cast_shadow=False)  # shadows: ~1.6× frame time
+        S["light"] = sc.add_light_hemisphere("/lights/sky", intensity=1.0)
+        # The water is the grid's own plane: a full-screen PBR mesh costs ~3× the frame time
+        # in software WebGL (SwiftShader), the grid shader almost nothing.
+        S["grid"] = sc.add_grid("/water/grid", width=3000.0, height=3000.0, plane="xy",
+                                cell_size=25.0, section_size=100.0, cell_color=(70, 130, 190),
+                                section_color=(140, 185, 230), plane_color=(30, 90, 150),
+                                plane_opacity=1.0, shadow_opacity=0.0, fade_distance=4000.0,
+                                position=(ref.center_n, ref.center_e, 0.0))
         S["path"] = sc.add_line_segments("/reference/path", circle_segments(cfg),
                                          (60, 200, 90), thickness=2.5,
                                          thickness_units="screen")
@@ -831,10 +844,12 @@ class Viewer:
         bv, bf = box_mesh(-cfg.vessel.length / 2 + 6, -cfg.vessel.length / 2 + 26,
                           -0.38 * cfg.vessel.beam, 0.38 * cfg.vessel.beam, -22.0, -6.0)
         S["vessel"] = sc.add_frame("/vessel", show_axes=False)
-        sc.add_mesh_simple("/vessel/hull", hv, hf, color=(200, 60, 50), flat_shading=True)
-        sc.add_mesh_simple("/vessel/bridge", bv, bf, color=(240, 240, 240), flat_shading=True)
+        S["hull"] = sc.add_mesh_simple("/vessel/hull", hv, hf, color=(200, 60, 50),
+                                       flat_shading=True)
+        S["bridge"] = sc.add_mesh_simple("/vessel/bridge", bv, bf, color=(240, 240, 240),
+                                         flat_shading=True)
         S["desired"] = sc.add_frame("/reference/desired", show_axes=False)
-        sc.add_mesh_simple("/reference/desired/hull", hv, hf, color=(80, 230, 110),
+        S["ghost"] = sc.add_mesh_simple("/reference/desired/hull", hv, hf, color=(80, 230, 110),
                            opacity=0.3, cast_shadow=False, receive_shadow=False)
         zero = np.zeros((3, 2, 3))
         S["tau"] = sc.add_arrows("/vessel/tau", zero, np.array([RED] * 3), shaft_radius=1.2,
@@ -876,7 +891,11 @@ class Viewer:
         self._dirty = False
         s, S = self._sim, self._scene
         eta = s.row("eta") if s.k > 0 else np.array(self._cfg.eta0)
-        eta_d = s.row("eta_d") if s.k > 0 else None
+        if s.k > 0:
+            eta_d = s.row("eta_d")
+        else:   # y_d(0) of eq. 34
+            r = self._cfg.reference
+            eta_d = np.array([r.center_n, r.center_e + r.radius, r.heading])
         S1 = s.row("S1")
         tau, tau_cmd, w_env = s.row("tau"), s.row("tau_cmd"), s.row("w_env")
         pos = np.array([eta[0], eta[1], 0.0])
@@ -884,17 +903,19 @@ class Viewer:
         with self._server.atomic():
             S["vessel"].position = pos
             S["vessel"].wxyz = _wxyz(eta[2])
-            if eta_d is not None:
-                S["desired"].position = (eta_d[0], eta_d[1], 0.0)
-                S["desired"].wxyz = _wxyz(eta_d[2])
+            S["desired"].position = (eta_d[0], eta_d[1], 0.0)
+            S["desired"].wxyz = _wxyz(eta_d[2])
             S["tau"].points = self._body_arrows(tau, -9.0)
-            S["tau"].colors = self._sat_colors(tau, tau_cmd)
+            colors = self._sat_colors(tau, tau_cmd)
+            if not np.array_equal(colors, S["tau"].colors):
+                S["tau"].colors = colors
             S["w_env"].points = self._body_arrows(w_env, -7.0)
             S["wind"].position = pos
             S["current"].position = pos
             S["label"].position = pos + [0.0, 0.0, -45.0]
-            S["label"].text = (f"t = {s.t:.2f} s   |S1| = {np.hypot(S1[0], S1[1]):.2e} m, "
-                               f"{abs(S1[2]):.1e} rad")
+            if slow:   # text layout is the costly part of a label: ~10 Hz is plenty
+                S["label"].text = (f"t = {s.t:.1f} s   |S1| = {np.hypot(S1[0], S1[1]):.2e} m, "
+                                   f"{abs(S1[2]):.1e} rad")
             if "t" in self._gui:
                 self._set_quiet("t", round(s.t, 3))
             if self._trail_dirty and (force or self._frames % TRAIL_EVERY == 0):
@@ -951,13 +972,18 @@ class Viewer:
         return out
 
     def _follow_cameras(self, pos: np.ndarray) -> None:
-        delta = pos - self._last_ship
-        if not np.any(delta):
-            return
+        """Keep every client's camera looking at the ship, with the client's own orbit offset.
+
+        Absolute, not incremental: a client's camera report that arrives late (a slow page)
+        changes the offset read here, never where the camera looks, so nobody falls behind.
+        """
         for client in list(self._server.get_clients().values()):
             try:
                 cam = client.camera
-                cam.position = cam.position + delta
+                if np.allclose(cam.look_at, pos, atol=1e-3):
+                    continue
+                # the position setter moves look_at along, so look_at ends exactly at pos
+                cam.position = pos + (cam.position - cam.look_at)
             except (AssertionError, ValueError, KeyError, RuntimeError):
                 continue   # camera not reported yet, or the client just left
 
@@ -995,8 +1021,9 @@ class Viewer:
         import viser.uplot as up
 
         gui, G, cfg = self._server.gui, self._gui, self._user_cfg
+        # Only static widgets above the readouts: text that reflows while running would move
+        # the buttons under the user's pointer.
         with gui.add_folder("Run"):
-            G["status"] = gui.add_markdown("")
             G["play"] = gui.add_button("Play", color="green")
             G["pause"] = gui.add_button("Pause")
             G["step"] = gui.add_button("Step")
@@ -1031,11 +1058,14 @@ class Viewer:
                 init = next((k for k, v in H_CHOICES.items()
                              if abs(v - self._h_fixed) < 1e-12), "auto")
             G["h"] = gui.add_dropdown("Control period h", opts, initial_value=init,
-                                      hint="applies on Reset; auto: 1 ms ≤ 40×, 5 ms ≤ 200×, "
+                                      hint="applies on Reset; auto: 1 ms ≤ 40×, 5 ms ≤ 100×, "
                                            "10 ms above")
             self._on(G["h"], lambda _v: self._h_changed())
             G["follow"] = gui.add_checkbox("Camera follows ship", self._follow)
             self._on(G["follow"], self._cmd_follow)
+        with gui.add_folder("Readouts"):
+            G["status"] = gui.add_markdown("")
+            G["readouts"] = gui.add_markdown("")
         with gui.add_folder("Environment"):
             w, c = cfg.wind, cfg.current
             G["wind.enabled"] = gui.add_checkbox("Wind", w.enabled)
@@ -1075,8 +1105,6 @@ class Viewer:
             G["apply_gains"] = gui.add_button("Apply gains (resets)")
             G["apply_gains"].on_click(lambda _e: self._post(self._cmd_reset))
         self._rebuild_gains()
-        with gui.add_folder("Readouts"):
-            G["readouts"] = gui.add_markdown("")
         with gui.add_folder("Charts"):
             G["window"] = gui.add_number("Window (s)", self._chart_window, min=1.0, max=3600.0,
                                          step=1.0, hint="simulated seconds shown")
@@ -1151,7 +1179,7 @@ class Viewer:
         gains = self._user_cfg.gains
         with self._gui["gains_folder"]:
             for name, kind, value in gain_fields(gains):
-                label = f"{name}"
+                label = GAIN_LABELS.get(name, name)
                 if kind == "diag":
                     lo, hi = DIAG_RANGE
                     h = gui.add_vector3(label, value, min=(lo,) * 3, max=(hi,) * 3, step=0.01,
@@ -1186,7 +1214,7 @@ class Viewer:
             text = f"**{ctl}** gains — **pending until Reset:** {items}"
         else:
             text = f"**{ctl}** gains — as running"
-        h.content = text + (f"\n\n{extra}" if extra else "")
+        self._set_md("gains_note", text + (f"\n\n{extra}" if extra else ""))
 
     def _status_note(self, note: str = "") -> None:
         if note:
@@ -1204,18 +1232,24 @@ class Viewer:
         h_run = self._sim.h
         h_next = self._period()
         cost = sum(c for _, c in self._cost) / max(1, sum(n for n, _ in self._cost))
-        reach = f", ≈ {h_run / cost:.0f}× max at this h" if cost > 0 else ""
-        lines = [f"{state} — {self.n_clients} client(s)",
-                 f"speed {self.achieved_speed:.1f}× of {self._speed:g}× target{reach}",
-                 f"h = {h_run * 1e3:g} ms (MuJoCo step {self._cfg.plant.timestep * 1e3:g} ms)"]
+        reach = f": ≈ {h_run / cost:.0f}× max" if cost > 0 else ""
+        # short lines: a wrapped line would change the height and shift the widgets below
+        lines = [f"{state} · {self.n_clients} client(s)",
+                 f"speed {self.achieved_speed:.1f}× (target {self._speed:g}×)",
+                 f"h = {h_run * 1e3:g} ms{reach}",
+                 f"MuJoCo step {self._cfg.plant.timestep * 1e3:g} ms"]
         if abs(h_next - h_run) > 1e-12:
             lines.append(f"h = {h_next * 1e3:g} ms **on Reset**")
         if self._note:
             lines.append(self._note)
-        h.content = "  \n".join(lines)
-        sh = self._gui.get("scenario_help")
-        if sh is not None:
-            sh.content = f"_{config.SCENARIO_HELP.get(self._cfg.scenario, '')}_"
+        self._set_md("status", "  \n".join(lines))
+        self._set_md("scenario_help", f"_{config.SCENARIO_HELP.get(self._cfg.scenario, '')}_")
+
+    def _set_md(self, key: str, text: str) -> None:
+        """Set a markdown widget's text, sending nothing when it is unchanged."""
+        h = self._gui.get(key)
+        if h is not None and h.content != text:
+            h.content = text
 
     def _sync_gui_from_cfg(self) -> None:
         """Widgets ← the running configuration (after a reset, switch or refused value)."""
@@ -1279,22 +1313,23 @@ class Viewer:
         flags = self._sat_flags(tau, tau_cmd)
         sat_on = self._cfg.saturation.enabled
         flag_txt = [("**" + f + "**") if f else ("—" if sat_on else "off") for f in flags]
-        self._gui["readouts"].content = "\n".join([
+        # short cells and labels: a wrapped cell would change the table's height
+        self._set_md("readouts", "\n".join([
             "| | n / X | e / Y | ψ / N |",
             "|---|---:|---:|---:|",
-            f"| S1 (m, m, rad) | {S1[0]:.3g} | {S1[1]:.3g} | {S1[2]:.3g} |",
-            f"| τ (MN, MN, GN·m) | {tau[0] / 1e6:.4g} | {tau[1] / 1e6:.4g} | "
-            f"{tau[2] / 1e9:.4g} |",
-            f"| ν̂ cmd | {tau_cmd[0] / 1e6:.4g} | {tau_cmd[1] / 1e6:.4g} | "
-            f"{tau_cmd[2] / 1e9:.4g} |",
-            f"| saturated | {flag_txt[0]} | {flag_txt[1]} | {flag_txt[2]} |",
-        ])
+            f"| S1 | {S1[0]:.2e} | {S1[1]:.2e} | {S1[2]:.2e} |",
+            f"| τ | {tau[0] / 1e6:.4g} | {tau[1] / 1e6:.4g} | {tau[2] / 1e9:.4g} |",
+            f"| ν̂ | {tau_cmd[0] / 1e6:.4g} | {tau_cmd[1] / 1e6:.4g} | {tau_cmd[2] / 1e9:.4g} |",
+            f"| sat. | {flag_txt[0]} | {flag_txt[1]} | {flag_txt[2]} |",
+            "",
+            "S1: m, m, rad; τ applied, ν̂ commanded: MN, MN, GN·m",
+        ]))
         self._update_status()
 
 
 _SAT_AXES = (("X", "MN", 1e6), ("Y", "MN", 1e6), ("N", "GN·m", 1e9))
-_CHART_TITLES = {"chart_S1": "tracking error: log10 |S1|", "chart_Dt": "observer error D̃ = D̂ − D",
-                 "chart_S2": "sliding surface S2"}
+_CHART_TITLES = {"chart_S1": "tracking error: log10 |S1|",
+                 "chart_Dt": "observer error D̃ = D̂ − D", "chart_S2": "sliding surface S2"}
 
 
 def _eng_scale(v: np.ndarray) -> tuple[float, str]:
@@ -1339,10 +1374,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=DEFAULT_PORT, help="TCP port (0: any free one)")
     p.add_argument("--speed", type=float, default=DEFAULT_SPEED,
                    help=f"simulated seconds per wall second, {SPEED_MIN:g}–{SPEED_MAX:g} "
-                        "(h = 1 ms up to 40×, 5 ms up to 200×, 10 ms above)")
+                        "(h = 1 ms up to 40×, 5 ms up to 100×, 10 ms above)")
     p.add_argument("--rrd", type=Path, default=None, help="record the session to this rerun file")
     p.add_argument("--follow", action="store_true", help="cameras follow the ship")
     p.add_argument("--paused", action="store_true", help="start paused")
+    p.add_argument("--fps", type=float, default=FRAME_RATE,
+                   help=f"scene updates per second sent to the browsers (default {FRAME_RATE:g})")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field (dotted path, TOML value), repeatable")
     return p
@@ -1363,7 +1400,7 @@ def main(argv: list[str] | None = None) -> int:
         fixed_h = over.get("control_period")
         cfg = config.scenario(args.scenario, **over)
         viewer = Viewer(cfg, host=args.host, port=args.port, speed=args.speed, rrd=args.rrd,
-                        follow=args.follow, paused=args.paused,
+                        follow=args.follow, paused=args.paused, frame_rate=args.fps,
                         control_period=cfg.control_period if fixed_h is not None else None)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

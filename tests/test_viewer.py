@@ -59,6 +59,20 @@ def test_step_frame_advances_by_speed_over_frame_rate(v):
     assert v._gui["t"].value == pytest.approx(v.sim_time, abs=1e-3)
 
 
+def test_viewer_does_not_perturb_the_simulation(v):
+    """Stepped in sample-aligned chunks by the viewer, the run is bit-identical to a script's."""
+    from ftsmc_mj import sim
+
+    for _ in range(12):
+        v.step_frame()
+    ref = sim.Simulation(viewer.with_period(config.scenario("paper-4.2"), v.control_period))
+    ref.advance(v._sim.k)
+    for name in ("eta", "nu", "S1", "S2", "D_hat", "tau"):
+        assert np.array_equal(v._sim.row(name), ref.row(name)), name
+    assert len(v._samples) > 0
+    assert v._samples[-1][0] <= v.sim_time
+
+
 def test_pause_stops_time_and_step_advances_one_period(v):
     v.step_frame()
     v.pause()
@@ -114,6 +128,7 @@ def test_gains_are_pending_until_reset(v):
     with pytest.raises(ConfigError):
         v.set_gain("p", 4)                             # p, q must be odd: refused, not staged
     assert "p" not in v.pending_gains
+    assert v._gain_handles["p"].value == 5 and "not staged" in v._gui["gains_note"].content
     v.reset()
     assert v.cfg.ftsmc.delta == (50.0, 50.0, 50.0) and not v.pending_gains
     assert "as running" in v._gui["gains_note"].content
@@ -146,12 +161,12 @@ def test_gui_inputs_have_limits(v):
 
 def test_control_period_follows_speed_on_reset(v):
     assert v.control_period == 0.001
-    v.set_speed(150.0)
+    v.set_speed(80.0)
     assert v.control_period == 0.001                      # pending until reset
     v.reset()
     assert v.control_period == 0.005 and v.cfg.plant.timestep == 0.005
-    assert [viewer.control_period_for(s) for s in (1, 40, 41, 200, 201)] == [
-        0.001, 0.001, 0.005, 0.005, 0.01]
+    assert [viewer.control_period_for(s) for s in (1, 40, 41, 100, 101, 500)] == [
+        0.001, 0.001, 0.005, 0.005, 0.01, 0.01]
     with pytest.raises(ConfigError):
         v.set_speed(1e4)
 

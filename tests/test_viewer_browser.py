@@ -55,7 +55,7 @@ def vw():
 
 
 def open_page(browser, v):
-    page = browser.new_page(viewport={"width": 1280, "height": 900})
+    page = browser.new_page(viewport={"width": 800, "height": 600})
     page.goto(v.url)
     page.get_by_text("Connected").first.wait_for(timeout=20000)
     return page
@@ -83,8 +83,15 @@ def test_canvas_is_not_blank(page, vw):
     from PIL import Image
 
     time.sleep(1.0)   # a few rendered frames
-    canvas = page.locator("canvas").first
-    img = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("RGB"), float)
+    # the 3-D canvas is the largest one (the charts are canvases too); a page screenshot
+    # clipped to it takes ~1 s, Playwright's element screenshot ~20 s under software WebGL
+    box = page.evaluate("""() => {
+        const r = Array.from(document.querySelectorAll('canvas'))
+            .map(c => c.getBoundingClientRect()).sort((a, b) => b.width * b.height
+                                                       - a.width * a.height)[0];
+        return {x: r.x, y: r.y, width: r.width, height: r.height}; }""")
+    png = page.screenshot(clip=box)
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), float)
     assert img.shape[0] > 200 and img.shape[1] > 200
     assert img.std(axis=(0, 1)).max() > 10.0, img.std(axis=(0, 1))
     # the water (blue) fills most of the view; the red hull is somewhere on it
@@ -118,6 +125,36 @@ def test_scenario_switch_resets_time(page, vw):
     wait_until(lambda: vw.sim_time > 0.5, what="the new run to advance")
 
 
+def test_out_of_range_input_is_refused_in_the_page(page, vw):
+    box = page.get_by_label("Wind speed (m/s)")
+    before = vw.cfg.wind.speed
+    box.fill("1000")                             # max is 100 m/s
+    box.press("Tab")
+    time.sleep(0.5)
+    assert vw.cfg.wind.speed == before
+    assert float(box.input_value()) <= 100.0
+    box.fill("25")
+    box.press("Tab")
+    wait_until(lambda: vw.cfg.wind.speed == 25.0, what="a valid wind speed to apply")
+
+
+def test_camera_follows_the_ship(page, vw):
+    vw.play()
+    page.get_by_label("Camera follows ship").check()
+    wait_until(lambda: vw._follow, what="the follow checkbox to reach Python")
+
+    def gap() -> float:
+        client = next(iter(vw.server.get_clients().values()))
+        return float(np.linalg.norm(client.camera.look_at[:2] - vw._last_ship[:2]))
+
+    wait_until(lambda: gap() < 5.0, what="the camera to centre on the ship")
+    t = vw.sim_time
+    wait_until(lambda: vw.sim_time > t + 20.0, what="the ship to move on")
+    assert gap() < 5.0                           # still looking at the ship
+    page.get_by_label("Camera follows ship").uncheck()
+    wait_until(lambda: not vw._follow, what="follow off")
+
+
 def test_two_clients_and_closing_one(browser, page, vw):
     vw.play()
     second = open_page(browser, vw)
@@ -133,8 +170,8 @@ def test_two_clients_and_closing_one(browser, page, vw):
 
 def test_speed_200_with_a_browser_attached(page, vw):
     vw.set_speed(200.0)
-    vw.reset()                                   # h = 5 ms for 200×
-    assert vw.control_period == 0.005
+    vw.reset()                                   # h = 10 ms for 200×
+    assert vw.control_period == 0.01
     vw.play()
     time.sleep(0.5)
     w0, t0 = time.perf_counter(), vw.sim_time
