@@ -6,7 +6,7 @@ headers and ``libmujoco`` that ship inside the ``mujoco`` wheel, and cached unde
 and the Python platform. Nothing is written into the source tree.
 
 Why C: the plant's hydrodynamic terms depend on the state, and recomputing them at every
-integrator stage is what makes MuJoCo's RK4 match the ODE to ~1e-9 m instead of ~1e-3 m; a
+integrator stage is what makes MuJoCo's RK4 match the ODE to ~1e-11 m instead of ~4e-3 m; a
 Python ``mjcb_passive`` costs ~45 µs per step, this one well under 1 µs (benchmarks/).
 """
 

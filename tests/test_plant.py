@@ -44,7 +44,7 @@ def reference_ivp(model: str, eta0, nu0, taus, ws, h, cur=(0.771, math.pi / 12))
 @pytest.mark.parametrize("moving", [False, True])
 def test_mujoco_matches_solve_ivp(model, moving):
     """60 s of random piecewise-constant τ and w, ψ turning > 1 rad, RK4 at h = 1 ms:
-    max position error ≤ 1 mm and heading error ≤ 1e-6 rad (measured ~1e-9 m, ~1e-10 rad)."""
+    max position error ≤ 1 mm and heading error ≤ 1e-6 rad (measured ≤ 3e-11 m, ≤ 1e-13 rad)."""
     rng = np.random.default_rng(10 * hydro.MODEL_ID[model] + int(moving))
     pl = Plant(plant=PlantParams(model=model), wind=NO_WIND,
                current=CurrentParams(speed=0.771, direction=math.pi / 12))
