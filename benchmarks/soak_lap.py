@@ -23,7 +23,8 @@ def main() -> None:
     proc = psutil.Process()
     n = cfg.n_steps
     s = sim.Simulation(cfg)
-    rec = np.zeros(((n + 9) // 10, sim.N_COLS))
+    rec = np.empty(((n + 9) // 10, sim.N_COLS))
+    rec.fill(0.0)  # touch every page now, so RSS growth is not the record filling in
     rss = []
     t0 = time.perf_counter()
     half = n // 2
@@ -43,7 +44,7 @@ def main() -> None:
     s2 = sim.Simulation(cfg)
     s2.set_state(state)
     rec2 = rec.copy()
-    rec2[half // 10:] = 0.0
+    rec2[-(-half // 10):] = 0.0  # the rows the second half will write (k ≥ half, k % 10 == 0)
     while s2.k < n:
         s2.advance(min(20000, n - s2.k), rec2, 10)
     same = np.array_equal(rec, rec2)
