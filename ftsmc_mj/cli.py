@@ -1,4 +1,9 @@
-"""Command line: ``python -m ftsmc_mj {run,compare,reproduce,scenarios}`` (also ``ftsmc_mj``).
+"""Command line: ``python -m ftsmc_mj {run,compare,reproduce,sweep,scenarios}`` (also
+``ftsmc_mj``).
+
+Metrics (``metrics.json``, the summary line): settling time = first t after which the
+tracking error stays within 0.01 m, 0.01 m, 0.001 rad; "after the transient" = the second
+half of the run.
 
 Exit codes: 0 success; 2 bad input (nothing run, nothing written); 3 the run went numerically
 wrong (files hold the part simulated); 130 interrupted (files hold the part simulated).
@@ -76,7 +81,9 @@ def _common(p: argparse.ArgumentParser, with_controller: bool = True) -> None:
     p.add_argument("--plant-model", default=None,
                    help="design | paper | physical (default: paper)")
     p.add_argument("--record-every", type=int, default=None,
-                   help="keep every n-th control step in the results (default: 1)")
+                   help="keep every n-th control step in the results (default: 0 = auto: "
+                        "every step up to 500 000 rows, decimated beyond; metrics use every "
+                        "step)")
     _onoff(p, "wind", "wind")
     _onoff(p, "gusts", "gusts")
     _onoff(p, "current", "current")
@@ -209,7 +216,7 @@ def _summary(res, out: Path) -> str:
     err = m.get("max_error_after_transient", [float("nan")] * 3)
     st = m.get("settling_time", [float("nan")] * 3)
     return (f"{res.config.scenario} / {res.controller}: {m['t_end']:.6g} s simulated in "
-            f"{res.wall_time:.2f} s; settling (n, e, ψ) = "
+            f"{res.wall_time:.2f} s; settling to 0.01 m, 0.01 m, 0.001 rad (n, e, ψ) = "
             + ", ".join(f"{x:.3g}" for x in st) + " s; max error after transient = "
             + ", ".join(f"{x:.2e}" for x in err) + f"; files in {out}")
 
@@ -250,7 +257,8 @@ def cmd_compare(ns) -> int:
         if res.status == -1:
             return _finish(res, out / c, ns.quiet)
         if res.status != 0:
-            print(f"note: {c} stopped early: {res.message}", file=sys.stderr)
+            print(f"error: {c} stopped early: {res.message}", file=sys.stderr)
+            code = 3
     if not ns.no_figures:
         import tempfile
         stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))

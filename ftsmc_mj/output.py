@@ -19,6 +19,7 @@ import os
 import shutil
 import signal
 import tempfile
+import threading
 from collections.abc import Iterator
 from importlib import metadata
 from pathlib import Path
@@ -74,6 +75,24 @@ def held_signals() -> Iterator[None]:
             raise KeyboardInterrupt
 
 
+def json_safe(x):
+    """NaN and ±inf become null (JSON has no such numbers; ``allow_nan`` output is not JSON)."""
+    if isinstance(x, float):
+        return x if np.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    if isinstance(x, np.generic):
+        return json_safe(x.item())
+    return x
+
+
+def dumps(doc) -> str:
+    """Strict JSON (NaN → null), indented."""
+    return json.dumps(json_safe(doc), indent=2, allow_nan=False) + "\n"
+
+
 def save_npz(result, path: Path) -> None:
     with open(path, "wb") as fh:
         np.savez(fh, **{k: np.ascontiguousarray(v) for k, v in result.arrays().items()})
@@ -99,22 +118,35 @@ def write_run(out: Path | str, result, *, rrd: bool = True, figs: bool = True,
     stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
     try:
         save_npz(result, stage / "results.npz")
-        (stage / "metrics.json").write_text(json.dumps(metrics_doc(result, extra), indent=2,
-                                                       allow_nan=True) + "\n")
+        (stage / "metrics.json").write_text(dumps(metrics_doc(result, extra)))
         save_toml(result.config, stage / "config.toml")
-        if rrd:
-            recording.write_rrd(result, stage / "run.rrd")
-        if figs and len(result.t) > 1:
-            figures.run_figures(result, stage / "figures")
-        return publish(stage, out)
+        writer = None
+        if rrd:  # rerun encodes in its own threads: overlap it with the figures
+            writer = threading.Thread(target=recording.write_rrd,
+                                      args=(result, stage / "run.rrd"))
+            writer.start()
+        try:
+            if figs and len(result.t) > 1:
+                figures.run_figures(result, stage / "figures")
+        finally:
+            if writer is not None:
+                writer.join()
+        stale = [] if rrd else [out / "run.rrd"]
+        if not figs or len(result.t) <= 1:
+            stale += sorted((out / "figures").glob("*.png"))
+        return publish(stage, out, stale)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
 
 
-def publish(stage: Path, out: Path) -> list[Path]:
-    """Move every file of ``stage`` into ``out`` (same relative path), signals held."""
+def publish(stage: Path, out: Path, stale: list[Path] = ()) -> list[Path]:
+    """Move every file of ``stage`` into ``out`` (same relative path), and remove ``stale``
+    files of an earlier run that this one does not replace, signals held: the folder then
+    describes one run only."""
     done = []
     with held_signals():
+        for p in stale:
+            p.unlink(missing_ok=True)
         for src in sorted(stage.rglob("*")):
             if src.is_dir():
                 continue

@@ -23,6 +23,7 @@ A power of two keeps τ = ctrl × 2²⁰ exact. Any MuJoCo warning raises ``Simu
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,7 +35,16 @@ from . import hydro, native
 from .params import CurrentParams, PlantParams, SaturationParams, VesselParams, WindParams
 from .validation import ConfigError, SimulationError, check_finite_array
 
-ASSETS = Path(__file__).resolve().parent.parent / "assets"
+
+def _assets_dir() -> Path:
+    """``assets/`` of the checkout, or where a non-editable install put it."""
+    here = Path(__file__).resolve().parent.parent / "assets"
+    if (here / "vessel.xml").exists():
+        return here
+    return Path(sys.prefix) / "share" / "ftsmc_mj" / "assets"
+
+
+ASSETS = _assets_dir()
 VESSEL_XML = ASSETS / "vessel.xml"
 SCENE_XML = ASSETS / "scene.xml"
 
@@ -82,7 +92,7 @@ def plant_pre_step(P: np.ndarray, gust: float, qpos: np.ndarray, qvel: np.ndarra
 
     ``out`` (18,) receives ν (0:3), η̇ (3:6), τ applied (6:9), w_env (9:12), the wind (12:15)
     and the true augmented disturbance D of eq. 8 (15:18), all at t_k. Returns 0, or 1 when
-    a command is not finite or would exceed MuJoCo's control range.
+    a command is not finite or, without limits, would exceed MuJoCo's control range.
     """
     psi = qpos[2]
     eta_dot = qvel[:3]
@@ -91,12 +101,18 @@ def plant_pre_step(P: np.ndarray, gust: float, qpos: np.ndarray, qvel: np.ndarra
     tau = np.empty(3)
     for i in range(3):
         c = tau_cmd[i]
-        if not math.isfinite(c) or abs(c) > MAX_CTRL * CTRL_SCALE:
+        if not math.isfinite(c):
             return 1
         lo = P[P_LO + i]
         hi = P[P_HI + i]
         tau[i] = lo if c < lo else (hi if c > hi else c)
-        ctrl[i] = c / CTRL_SCALE
+        # With limits the motor's output is the clipped command whatever its size, so the
+        # clipped value goes to ctrl (MuJoCo clips it again, to the same number). Without
+        # limits a command whose ctrl would approach MuJoCo's 1e10 is refused: MuJoCo would
+        # silently zero every actuator force.
+        if abs(tau[i]) > MAX_CTRL * CTRL_SCALE:
+            return 1
+        ctrl[i] = tau[i] / CTRL_SCALE
         userdata[U_WIND + i] = wind[i]
     model = int(P[P_MODEL])
     M = P[P_M:P_M + 9].reshape(3, 3)

@@ -86,16 +86,28 @@ def blueprint() -> rrb.Blueprint:
 
 
 def rrd_stride(result, max_rate: float = MAX_RATE_HZ) -> int:
-    """Keep every ``stride``-th recorded row so the file holds at most ``max_rate`` rows/s."""
+    """Keep every ``stride``-th recorded row so the file holds at most ``max_rate`` rows/s.
+
+    The stride is odd (1, 3, 5, … 11 for a 1 kHz run): the sgn terms switch every control
+    step once the observer has converged, and an even stride would always sample the same
+    sign, showing a steady force that does not exist. With an odd stride the switching shows
+    as switching (aliased to the file's rate). ``results.npz`` has every recorded row."""
     dt = result.config.control_period * result.config.record_stride
-    return max(1, int(round(1.0 / (dt * max_rate))))
+    k = max(1, int(round(1.0 / (dt * max_rate))))
+    return k if k % 2 == 1 else k + 1
 
 
 def log_result(rec: rr.RecordingStream, result, max_rate: float = MAX_RATE_HZ) -> None:
     """Send a whole ``sim.Result`` to ``rec`` in columns, at most ``max_rate`` rows per
-    simulated second (default 100 Hz: a 1 kHz run logs every 10th step, the same rows as
-    ``results.npz`` at those times)."""
-    sl = slice(None, None, rrd_stride(result, max_rate))
+    simulated second (default 100 Hz: a 1 kHz run logs every 11th step, ``rrd_stride``), the
+    same values as ``results.npz`` at those times. ``max_rate=inf`` logs every row."""
+    stride = 1 if max_rate == float("inf") else rrd_stride(result, max_rate)
+    sl = slice(None, None, stride)
+    rec.log("info", rr.TextDocument(
+        f"{result.config.scenario} / {result.controller}: every {stride}-th recorded row of "
+        f"{len(result.t)} (control period {result.config.control_period:g} s, record stride "
+        f"{result.config.record_stride}); results.npz holds every recorded row."),
+        static=True)
     t = result.t[sl]
     n = len(t)
     if n == 0:

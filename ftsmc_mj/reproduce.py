@@ -215,11 +215,19 @@ Case 4.2, FTSMC against DOB-SMC: ![Fig. 6](figures/fig6_trajectories.png)
   paper's constant is smaller than the measured reaching time of S2 in the design plant; the
   corrected constant gives a bound that holds.
 * **The DOB-SMC** uses the same surface slope, observer bandwidth and reaching gains
-  (`ftsmc_mj/controller.py::DOBSMC`). Under saturation its linear observer estimates the huge
-  g(x)Δu and feeds it back, which winds up; the FTSMC's surface S2 contains the observer
-  error S, which acts as an anti-windup term. The divergence is a property of this standard
+  (`ftsmc_mj/controller.py::DOBSMC`). Under saturation its linear observer estimates the
+  large g(x)Δu and feeds it back: the command winds up, the motors sit at their limits and
+  the hull wanders tens of metres off the circle. The FTSMC's surface S2 contains the
+  observer error S, which acts as an anti-windup term. This is a property of this standard
   baseline with these gains, not necessarily of ref. [48]'s exact law, which the paper does
   not give.
+* **Smoothness (C5).** The FTSMC's S2 is smooth, but its τ is not: once S ≈ 0 the terms
+  (β + |f(x)|) sgn(S) of eq. 12 flip every control step and make up over 90 % of the RMS
+  command (±5.4e9 N·m in yaw, β·M33). The saturated DOB-SMC's τ varies less because it stays
+  pinned at its limits. A boundary layer removes the switching: with
+  `--set gains.boundary_layer=1e-4` (m/s) the FTSMC's τ total variation in case 4.2 drops from
+  2.5e9 to 6.1e4 N/s in surge (1.2e13 to 1.1e7 N·m/s in yaw) while the tracking error after
+  the transient stays ≤ 1e-7 m (measured once, `paper` plant, seed 0).
 """
 
 

@@ -53,8 +53,8 @@ assert COL["z"] == 19 and COL["w_env"] == 43 and N_COLS == 46
 
 STATUS_OK, STATUS_BAD_CMD, STATUS_WARNING, STATUS_NONFINITE, STATUS_BOUND = 0, 1, 2, 3, 4
 STATUS_TEXT = {
-    STATUS_BAD_CMD: "the commanded τ is not finite or beyond the plant's control range "
-                    "(|τ| ≤ 1.05e15)",
+    STATUS_BAD_CMD: "the commanded τ is not finite, or (without saturation) beyond the "
+                    "plant's control range |τ| ≤ 1.05e15",
     STATUS_WARNING: "MuJoCo raised a warning",
     STATUS_NONFINITE: "the state became NaN or inf",
     STATUS_BOUND: "the state left the physical bounds (|n|, |e| ≤ 1e7 m, "

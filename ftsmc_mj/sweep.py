@@ -37,6 +37,9 @@ from .validation import ConfigError, check_choice
 
 AXES = ("n", "e", "psi")
 PLOT_METRICS = ("max_error_after_transient", "rms_error_after_transient", "chatter_tv_rate")
+PLOT_LABELS = {"max_error_after_transient": "max |S1| after transient\nmax over n, e (m)",
+               "rms_error_after_transient": "RMS S1 after transient\nmax over n, e (m)",
+               "chatter_tv_rate": "τ total variation\nmax over X, Y (N/s)"}
 
 
 def parse_grid(spec: str) -> tuple[str, list]:
@@ -57,6 +60,8 @@ def parse_grid(spec: str) -> tuple[str, list]:
             raise ConfigError(f"--grid {key}", "a:b:n needs finite a, b and 1 ≤ n ≤ 100000",
                               val)
         return key, [float(x) for x in np.linspace(a, b, n)]
+    if len(parts) == 2:
+        raise ConfigError(f"--grid {key}", "a range needs a count: a:b:n", val)
     values = [cfgmod.parse_value(v.strip()) for v in val.split(",") if v.strip()]
     if not values:
         raise ConfigError(f"--grid {key}", "needs at least one value", val)
@@ -155,7 +160,8 @@ def run_one(job: dict) -> dict:
 
 def _write_row(rows_dir: Path, row: dict) -> None:
     tmp = rows_dir / f".{row['id']}.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(row, allow_nan=True))
+    from .output import json_safe
+    tmp.write_text(json.dumps(json_safe(row), allow_nan=False))
     os.replace(tmp, rows_dir / f"{row['id']}.json")
 
 
@@ -176,8 +182,10 @@ def write_table(rows: list[dict], path: Path) -> None:
     data = {}
     for c in cols:
         vals = [r.get(c) for r in rows]
-        if all(v is None or isinstance(v, (int, float)) and not isinstance(v, bool)
-               for v in vals):
+        if vals and all(isinstance(v, int) and not isinstance(v, bool) for v in vals):
+            data[c] = pa.array(vals, pa.int64())
+        elif all(v is None or isinstance(v, (int, float)) and not isinstance(v, bool)
+                 for v in vals):
             data[c] = pa.array([math.nan if v is None else float(v) for v in vals],
                                pa.float64())
         else:
@@ -295,12 +303,13 @@ def summary_plots(rows: list[dict], out: Path, grid_keys: list[str]) -> list[Pat
                 mean = [np.mean(v) for v in y]
                 ax.plot(px, mean, marker="o", label=f"{ctl} (mean over seeds)")
                 ax.fill_between(px, [min(v) for v in y], [max(v) for v in y], alpha=0.25)
-            ax.set_ylabel(f"{met} max(n, e)\n(m or N/s)")
+            ax.set_ylabel(PLOT_LABELS[met])
             ax.set_yscale("log")
-            ax.grid(alpha=0.3)
+            ax.grid(alpha=0.3, which="both")
         axes[-1].set_xlabel(key)
         axes[0].legend(fontsize=8)
         axes[0].set_title(f"sweep over {key}: {len(ok)} runs")
+        fig.subplots_adjust(left=0.2, right=0.97, top=0.94, bottom=0.08, hspace=0.15)
         files.append(figures._save(fig, out / f"{key.replace('.', '_')}.png"))
     return files
 
@@ -319,17 +328,21 @@ def main(ns) -> int:
         k, _, v = item.partition("=")
         fixed[k.strip()] = cfgmod.parse_value(v.strip())
     jobs = make_jobs(ns.scenario, grids, seeds, samples, ns.samples, ns.sample_seed, fixed)
-    # a misspelt field would make every run fail: refuse it before starting
-    try:
-        cfgmod.apply_overrides(cfgmod.scenario(ns.scenario), jobs[0]["overrides"])
-    except ConfigError as exc:
-        if "unknown field" in exc.allowed:
-            raise
+    # every swept value must be valid on its own: a misspelt field or an out-of-range value
+    # is refused before anything runs (combinations that fail together become failed rows)
+    base = cfgmod.scenario(ns.scenario)
+    for key, values in grids:
+        for v in values:
+            cfgmod.apply_overrides(base, {key: v, **fixed})
+    for key, lo, hi in samples:
+        for v in (lo, hi):
+            cfgmod.apply_overrides(base, {key: v, **fixed})
     from .output import prepare_out
     out = prepare_out(ns.out)
     ran, skipped = execute(jobs, out, workers=ns.workers, backend=ns.backend,
                            address=ns.address, quiet=ns.quiet)
-    rows = load_rows(out / "rows")
+    ids = {run_id({"scenario": j["scenario"], **j["overrides"]}) for j in jobs}
+    rows = [r for r in load_rows(out / "rows") if r.get("id") in ids]  # this sweep's runs only
     write_table(rows, out / "table.parquet")
     if not ns.no_plots:
         summary_plots(rows, out / "plots", [k for k, _ in grids] + [k for k, *_ in samples])

@@ -216,3 +216,26 @@ def test_sigint_keeps_readable_files(tmp_path):
     assert m["status"] == -1 and 0 < data["t"][-1] < 3000
     assert len(data["t"]) == m["steps"]
     assert (out / "run.rrd").stat().st_size > 0
+
+
+def test_reused_out_describes_one_run_and_json_is_strict(tmp_path):
+    """A second run into the same folder without rrd/figures removes the first run's
+    run.rrd and figures; metrics.json is strict JSON (NaN written as null)."""
+    out = tmp_path / "o"
+    assert cli.main(["run", "--duration", "1", "--out", str(out), "--quiet"]) == 0
+    assert (out / "run.rrd").exists() and list((out / "figures").glob("*.png"))
+    assert cli.main(["run", "--scenario", "calm", "--duration", "1", "--out", str(out),
+                     "--no-rrd", "--no-figures", "--quiet"]) == 0
+    assert not (out / "run.rrd").exists() and not list((out / "figures").glob("*.png"))
+    text = (out / "metrics.json").read_text()
+    json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert json.loads(text)["scenario"] == "calm"
+
+
+def test_compare_fails_when_a_controller_fails(tmp_path, capsys):
+    out = tmp_path / "c"
+    code = cli.main(["compare", "--scenario", "paper-4.1", "--duration", "0.2", "--set",
+                     "dobsmc.L=2500", "--out", str(out), "--no-rrd", "--no-figures", "--quiet"])
+    assert code == 3
+    assert "dobsmc stopped early" in capsys.readouterr().err
+    assert (out / "ftsmc" / "results.npz").exists() and (out / "dobsmc" / "results.npz").exists()

@@ -99,3 +99,13 @@ def test_cli_namespace_has_every_sweep_flag():
     assert isinstance(ns, argparse.Namespace)
     for flag in ("grid", "seeds", "sample", "samples", "workers", "backend", "address", "out"):
         assert hasattr(ns, flag)
+
+
+@pytest.mark.parametrize("grid, needle", [("wind.speed=0:30", "count"),
+                                          ("wind.speed=-5:30:2", "wind.speed"),
+                                          ("gains.p=4,5", "gains.p")])
+def test_bad_grid_values_refused_before_running(grid, needle, tmp_path, capsys):
+    out = tmp_path / "never"
+    assert cli.main(["sweep", "--grid", grid, "--out", str(out), "--quiet"]) == 2
+    assert needle in capsys.readouterr().err
+    assert not out.exists()
