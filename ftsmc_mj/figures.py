@@ -9,6 +9,7 @@ labelled with its quantity and unit; files are written atomically (temporary, th
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
@@ -65,27 +66,34 @@ def _three(title: str, series: dict, labels, ylab: str, tmax: float | None = Non
     return fig
 
 
+def _case41_jobs(res, out: Path, tmax: float | None, dpi: int) -> list[Callable[[], Path]]:
+    """Figures 2–5 of one run, as jobs that draw and save one figure each."""
+    name = res.controller
+    t = res.t
+    sfx = "with input saturation" if res.config.saturation.enabled else "no saturation"
+    specs = [
+        (f"Fig. 2: disturbance estimate error D̃ = D̂ − D ({sfx})", "D_tilde", ACC_LABELS, "D̃",
+         "fig2_disturbance_error.png"),
+        (f"Fig. 3: tracking error S1 = η − y_d ({sfx})", "S1", NED_LABELS, "S1",
+         "fig3_tracking_error.png"),
+        (f"Fig. 4: sliding mode S2 ({sfx})", "S2", VEL_LABELS, "S2", "fig4_sliding_mode.png"),
+        (f"Fig. 5: control input τ ({sfx})", "tau", BODY_LABELS, "τ", "fig5_control_input.png"),
+    ]
+
+    def job(title, chan, labels, ylab, fname):
+        def draw() -> Path:
+            y = res.D_hat - res.D_true if chan == "D_tilde" else getattr(res, chan)
+            return _save(_three(title, {name: (t, y)}, labels, ylab, tmax, dpi=dpi), out / fname)
+        return draw
+    return [job(*spec) for spec in specs]
+
+
 def case41_figures(res, outdir: Path | str, tmax: float | None = None, dpi: int = 80
                    ) -> list[Path]:
     """Figures 2–5 for one case-4.1 run."""
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    name = res.controller
-    t = res.t
-    sfx = "with input saturation" if res.config.saturation.enabled else "no saturation"
-    files = [
-        _save(_three(f"Fig. 2: disturbance estimate error D̃ = D̂ − D ({sfx})",
-                     {name: (t, res.D_hat - res.D_true)}, ACC_LABELS, "D̃", tmax, dpi=dpi),
-              out / "fig2_disturbance_error.png"),
-        _save(_three(f"Fig. 3: tracking error S1 = η − y_d ({sfx})",
-                     {name: (t, res.S1)}, NED_LABELS, "S1", tmax, dpi=dpi),
-              out / "fig3_tracking_error.png"),
-        _save(_three(f"Fig. 4: sliding mode S2 ({sfx})", {name: (t, res.S2)},
-                     VEL_LABELS, "S2", tmax, dpi=dpi), out / "fig4_sliding_mode.png"),
-        _save(_three(f"Fig. 5: control input τ ({sfx})", {name: (t, res.tau)},
-                     BODY_LABELS, "τ", tmax, dpi=dpi), out / "fig5_control_input.png"),
-    ]
-    return files
+    return [draw() for draw in _case41_jobs(res, out, tmax, dpi)]
 
 
 def trajectories(results: dict, outdir: Path | str, fname: str, title: str,
@@ -136,9 +144,18 @@ def case42_figures(results: dict, outdir: Path | str, tmax: float | None = None,
     ]
 
 
-def run_figures(res, outdir: Path | str, dpi: int = 80) -> list[Path]:
-    """The figures of a single run: the four of Figs. 2–5 and its trajectory."""
-    files = case41_figures(res, outdir, dpi=dpi)
-    files.append(trajectories({res.controller: res}, outdir, "trajectory.png",
-                              f"trajectory: {res.config.scenario}, {res.controller}", dpi=dpi))
-    return files
+def run_figures(res, outdir: Path | str, dpi: int = 80,
+                part: tuple[int, int] | None = None) -> list[Path]:
+    """The figures of a single run: the four of Figs. 2–5 and its trajectory.
+
+    ``part = (i, n)`` draws only every n-th of them starting at i (so that two processes can
+    share the work)."""
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = _case41_jobs(res, out, None, dpi)
+    jobs.append(lambda: trajectories({res.controller: res}, out, "trajectory.png",
+                                     f"trajectory: {res.config.scenario}, {res.controller}",
+                                     dpi=dpi))
+    if part is not None:
+        jobs = jobs[part[0]::part[1]]
+    return [draw() for draw in jobs]

@@ -120,23 +120,46 @@ def write_run(out: Path | str, result, *, rrd: bool = True, figs: bool = True,
         save_npz(result, stage / "results.npz")
         (stage / "metrics.json").write_text(dumps(metrics_doc(result, extra)))
         save_toml(result.config, stage / "config.toml")
+        draw = figs and len(result.t) > 1
+        # Figures are drawn by two processes (a fork drawing every other one, made before any
+        # other thread exists) while rerun encodes the recording in its own threads.
+        child = _fork_figures(result, stage / "figures") if draw else None
         writer = None
-        if rrd:  # rerun encodes in its own threads: overlap it with the figures
+        if rrd:
             writer = threading.Thread(target=recording.write_rrd,
                                       args=(result, stage / "run.rrd"))
             writer.start()
         try:
-            if figs and len(result.t) > 1:
-                figures.run_figures(result, stage / "figures")
+            if draw:
+                figures.run_figures(result, stage / "figures",
+                                    part=(0, 2) if child else None)
         finally:
             if writer is not None:
                 writer.join()
+            if child and os.waitpid(child, 0)[1] != 0:
+                figures.run_figures(result, stage / "figures", part=(1, 2))  # child failed
         stale = [] if rrd else [out / "run.rrd"]
         if not figs or len(result.t) <= 1:
             stale += sorted((out / "figures").glob("*.png"))
         return publish(stage, out, stale)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+
+
+def _fork_figures(result, folder: Path) -> int | None:
+    """Fork a child that draws the odd-numbered figures; its pid, or None (no fork here)."""
+    if not hasattr(os, "fork") or threading.active_count() > 1:
+        return None
+    folder.mkdir(parents=True, exist_ok=True)
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - runs in the child
+        code = 1
+        try:
+            figures.run_figures(result, folder, part=(1, 2))
+            code = 0
+        finally:
+            os._exit(code)
+    return pid
 
 
 def publish(stage: Path, out: Path, stale: list[Path] = ()) -> list[Path]:
