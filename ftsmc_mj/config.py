@@ -13,7 +13,7 @@ import dataclasses
 import math
 import tomllib
 import typing
-from dataclasses import dataclass, field, fields, is_dataclass, replace
+from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
@@ -331,4 +331,4 @@ def apply_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
 
 
 __all__ = ["Config", "ReferenceParams", "SCENARIOS", "scenario", "apply_overrides", "merge",
-           "save_toml", "load_toml", "to_dict", "from_dict", "parse_value", "replace"]
+           "save_toml", "load_toml", "to_dict", "from_dict", "parse_value"]

@@ -289,9 +289,6 @@ def wind_force(speed: float, direction: float, psi: float, nu: np.ndarray,
 
 
 # --------------------------------------------------------------------------- gusts
-_MASK64 = (1 << 64) - 1
-
-
 @njit(cache=True)
 def _splitmix64(x: np.uint64) -> np.uint64:
     z = x + np.uint64(0x9E3779B97F4A7C15)

@@ -52,7 +52,7 @@ def channel(result, name: str) -> np.ndarray:
     return getattr(result, name)
 
 
-def _quat_xyzw(psi: np.ndarray) -> np.ndarray:
+def quat_xyzw(psi: np.ndarray) -> np.ndarray:
     """Rotation about +z (down) by ψ, as rerun's x, y, z, w quaternions."""
     q = np.zeros((len(psi), 4))
     q[:, 2] = np.sin(psi / 2)
@@ -146,10 +146,10 @@ def _log_3d(rec: rr.RecordingStream, result, idx, sl: slice) -> None:
             static=True)
     psi = np.asarray(wrap_angle(eta[:, 2]))
     rec.send_columns("world/vessel", indexes=idx, columns=rr.Transform3D.columns(
-        translation=np.c_[eta[:, :2], np.zeros(len(eta))], quaternion=_quat_xyzw(psi)))
+        translation=np.c_[eta[:, :2], np.zeros(len(eta))], quaternion=quat_xyzw(psi)))
     rec.send_columns("world/reference/pose", indexes=idx, columns=rr.Transform3D.columns(
         translation=np.c_[eta_d[:, :2], np.zeros(len(eta_d))],
-        quaternion=_quat_xyzw(eta_d[:, 2])))
+        quaternion=quat_xyzw(eta_d[:, 2])))
     stride = max(1, len(eta) // MAX_PATH_POINTS)
     path = np.c_[eta[::stride, :2], np.zeros(len(eta[::stride]))]
     rec.log("world/path", rr.LineStrips3D([path], colors=[[220, 160, 40]]), static=True)

@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from . import config, sim
+from . import config, recording, sim
 from .config import Config
 from .validation import ConfigError, SimulationError
 
@@ -207,14 +207,9 @@ class RerunRecorder:
     ``session_time`` (wall-clock s since the viewer started, monotonic).
     """
 
-    ENTITIES = (("surface/S1", "S1", ("n", "e", "ψ")), ("surface/S2", "S2", ("n", "e", "ψ")),
-                ("observer/D_hat", "D_hat", ("n", "e", "ψ")),
-                ("observer/D_true", "D_true", ("n", "e", "ψ")),
-                ("observer/D_tilde", "D_tilde", ("n", "e", "ψ")),
-                ("control/tau_cmd", "tau_cmd", ("X", "Y", "N")),
-                ("control/tau", "tau", ("X", "Y", "N")), ("env/w", "w_env", ("X", "Y", "N")),
-                ("tracking/eta", "eta", ("n", "e", "ψ")),
-                ("tracking/eta_d", "eta_d", ("n", "e", "ψ")))
+    #: ``recording.SERIES`` restricted to the channels the viewer samples
+    ENTITIES = tuple((path, ch, axes) for path, (ch, axes) in recording.SERIES.items()
+                     if ch in SAMPLED or ch == "D_tilde")
 
     def __init__(self, path: Path | str, t0: float) -> None:
         import rerun as rr
@@ -238,8 +233,7 @@ class RerunRecorder:
         p = f"run{self.run}"
         for path, _, names in self.ENTITIES:
             self._rec.log(f"{p}/{path}", rr.SeriesLines(names=list(names),
-                                                         colors=[[230, 80, 60], [60, 160, 80],
-                                                                 [60, 110, 230]]), static=True)
+                                                         colors=recording.COLORS), static=True)
         text = (f"scenario {cfg.scenario}, controller {cfg.controller}, h = "
                 f"{cfg.control_period * 1e3:g} ms\n\n```toml\n"
                 + _toml_text(cfg) + "\n```")
@@ -276,8 +270,7 @@ class RerunRecorder:
             self._rec.send_columns(f"{p}/{path}", indexes=idx,
                                    columns=rr.Scalars.columns(scalars=v))
         eta = _cols(a, "eta")
-        q = np.zeros((len(a), 4))
-        q[:, 2], q[:, 3] = np.sin(eta[:, 2] / 2), np.cos(eta[:, 2] / 2)
+        q = recording.quat_xyzw(eta[:, 2])
         self._rec.send_columns(f"{p}/world/vessel", indexes=idx, columns=rr.Transform3D.columns(
             translation=np.column_stack([eta[:, :2], np.zeros(len(a))]), quaternion=q))
         self.rows_written += len(a)
