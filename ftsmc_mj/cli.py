@@ -36,6 +36,11 @@ UNITS = {
     "current.speed": "m/s", "current.direction": "rad, towards, NED",
     "saturation.tau_max": "N, N, N·m (body)", "saturation.tau_min": "N, N, N·m (body)",
     "plant.timestep": "s",
+    "ftsmc.K": "1/s", "ftsmc.beta": "m/s² (rad/s²)", "ftsmc.eps": "(m/s)^(1-p/q)/s",
+    "ftsmc.alpha1": "1/s", "ftsmc.beta1": "m^(1-p1/q1)/s", "ftsmc.delta": "1/s",
+    "ftsmc.mu": "(m/s)^(1-p2/q2)/s", "ftsmc.s1_floor": "m (rad)",
+    "ftsmc.boundary_layer": "m/s (rad/s)", "dobsmc.lam": "1/s", "dobsmc.L": "1/s",
+    "dobsmc.k": "1/s", "dobsmc.eta": "m/s² (rad/s²)", "dobsmc.boundary_layer": "m/s (rad/s)",
 }
 
 
@@ -179,16 +184,21 @@ class Progress:
         wall = time.perf_counter() - self.t0
         if self.quiet or wall < 1.0:
             return
+        tty = sys.stderr.isatty()
+        if not tty and wall - getattr(self, "_last", -10.0) < 5.0 and k < n:
+            return  # in a log file: a line every 5 s, not one per chunk
+        self._last = wall
         self.shown = True
         sim_t = k * self.h
         frac = k / max(n, 1)
         bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r{self.label}[{bar:<30}] t {sim_t:8.1f}/{self.total_s:.1f} s | "
-                         f"wall {wall:6.1f} s | {sim_t / max(wall, 1e-9):6.1f}× ")
+        line = (f"{self.label}[{bar:<30}] t {sim_t:8.1f}/{self.total_s:.1f} s | "
+                f"wall {wall:6.1f} s | {sim_t / max(wall, 1e-9):6.1f}× ")
+        sys.stderr.write(("\r" + line) if tty else (line + "\n"))
         sys.stderr.flush()
 
     def close(self) -> None:
-        if self.shown:
+        if self.shown and sys.stderr.isatty():
             sys.stderr.write("\n")
 
 

@@ -37,16 +37,30 @@ def _save(fig, path: Path) -> Path:
 
 
 def _thin(t: np.ndarray, y: np.ndarray, tmax: float | None = None):
+    """At most ~MAX_POINTS points per curve, keeping each bucket's min and max.
+
+    Plain striding would alias the sampling-rate switching of the sgn terms (an even stride
+    always lands on the same sign) and draw a steady value that does not exist; a min/max
+    envelope draws the switching band as it is."""
     if tmax is not None:
         keep = t <= tmax
         t, y = t[keep], y[keep]
-    s = max(1, len(t) // MAX_POINTS)
-    return t[::s], y[::s]
+    s = max(1, 2 * len(t) // MAX_POINTS)
+    if s <= 2:
+        return t, y
+    n = (len(t) // s) * s
+    tb, yb = t[:n].reshape(-1, s), y[:n].reshape(-1, s)
+    tt = np.repeat(tb[:, 0], 2)
+    yy = np.column_stack([yb.min(axis=1), yb.max(axis=1)]).ravel()
+    return np.concatenate([tt, t[n:]]), np.concatenate([yy, y[n:]])
 
 
 def _three(title: str, series: dict, labels, ylab: str, tmax: float | None = None,
-           limits=None, dpi: int = 80):
-    """A 3-row figure, one row per axis; ``series`` maps controller → (t, (N, 3) array)."""
+           limits=None, dpi: int = 80, symlog: float | None = None):
+    """A 3-row figure, one row per axis; ``series`` maps controller → (t, (N, 3) array).
+
+    ``symlog`` = a linear threshold: the y axes are then symmetric-log, so that a large
+    initial transient does not flatten what follows."""
     fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True, dpi=dpi)
     for i, ax in enumerate(axes):
         for name, (t, y) in series.items():
@@ -57,6 +71,8 @@ def _three(title: str, series: dict, labels, ylab: str, tmax: float | None = Non
             ax.axhline(hi[i], color="k", lw=0.8, ls=":", label="limits")
             ax.axhline(lo[i], color="k", lw=0.8, ls=":")
         q, unit = labels[i]
+        if symlog is not None:
+            ax.set_yscale("symlog", linthresh=symlog)
         ax.set_ylabel(f"{ylab} {q} ({unit})")
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time t (s)")
@@ -83,7 +99,10 @@ def _case41_jobs(res, out: Path, tmax: float | None, dpi: int) -> list[Callable[
     def job(title, chan, labels, ylab, fname):
         def draw() -> Path:
             y = res.D_hat - res.D_true if chan == "D_tilde" else getattr(res, chan)
-            return _save(_three(title, {name: (t, y)}, labels, ylab, tmax, dpi=dpi), out / fname)
+            # D̃ starts at ~1e3 m/s² and settles in a ±0.02 band: symmetric-log axes
+            lin = 0.01 if chan == "D_tilde" else None
+            return _save(_three(title, {name: (t, y)}, labels, ylab, tmax, dpi=dpi,
+                                symlog=lin), out / fname)
         return draw
     return [job(*spec) for spec in specs]
 
@@ -106,8 +125,8 @@ def trajectories(results: dict, outdir: Path | str, fname: str, title: str,
     ax.plot(ref.center_e + ref.radius * np.cos(a), ref.center_n + ref.radius * np.sin(a),
             color="0.6", lw=3, label="reference y_d")
     for name, res in results.items():
-        _, e = _thin(res.t, res.eta[:, 1])
-        _, n = _thin(res.t, res.eta[:, 0])
+        stride = max(1, len(res.t) // MAX_POINTS)  # a path: plain stride (no envelope)
+        n, e = res.eta[::stride, 0], res.eta[::stride, 1]
         ax.plot(e, n, label=LABEL.get(name, name), **STYLE.get(name, {}))
         ax.plot(res.eta[0, 1], res.eta[0, 0], "ko", ms=4)
     ax.set_xlabel("east e (m)")
