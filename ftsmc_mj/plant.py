@@ -13,11 +13,13 @@ How the paper's vessel is put into MuJoCo (exactly, not approximately):
 * Everything that depends on the state — D ν, the current, the Coriolis terms of the
   ``physical`` model, the C_RB(ν)ν of the MuJoCo body — is added to ``qfrc_passive`` by the
   compiled callback ``_native/passive.c`` at every RK4 stage, so that the motion obeys
-  M ν̇ = τ + w − D ν + e_model(ν) of ``hydro.model_nu_dot`` to ~1e-10 m over a minute.
+  M ν̇ = τ + w − D ν + e_model(ν) of ``hydro.model_nu_dot`` to ≤ 3e-11 m over a minute.
 
 Units: ``ctrl`` is τ / CTRL_SCALE with CTRL_SCALE = 2²⁰ N (N·m): MuJoCo zeroes *all* actuator
 forces when any |ctrl| > 1e10 (mjMAXVAL); the unsaturated case commands ~1e14 N·m at t = 0.
-A power of two keeps τ = ctrl × 2²⁰ exact. Any MuJoCo warning raises ``SimulationError``.
+A power of two keeps τ = ctrl × 2²⁰ exact. With limits the clipped command is written (the
+motor clips it again to the same value); without, a command past 1.05e15 is refused. Any
+MuJoCo warning raises ``SimulationError``.
 """
 
 from __future__ import annotations
