@@ -270,12 +270,8 @@ def cmd_compare(ns) -> int:
             print(f"error: {c} stopped early: {res.message}", file=sys.stderr)
             code = 3
     if not ns.no_figures:
-        import tempfile
-        stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
-        figures.case42_figures(results, stage / "figures")
-        output.publish(stage, out)
-        import shutil
-        shutil.rmtree(stage, ignore_errors=True)
+        with output.staged(out) as (stage, _):
+            figures.case42_figures(results, stage / "figures")
     table = metrics_table({c: compute(r) for c, r in results.items()})
     (out / "metrics.md").write_text(table)
     if not ns.quiet:

@@ -110,13 +110,29 @@ def metrics_doc(result, extra: dict | None = None) -> dict:
     return doc
 
 
-def write_run(out: Path | str, result, *, rrd: bool = True, figs: bool = True,
-              extra: dict | None = None) -> list[Path]:
-    """Write the run's files into ``out`` atomically; returns the final paths."""
+@contextlib.contextmanager
+def staged(out: Path | str) -> Iterator[tuple[Path, list[Path]]]:
+    """Write into a staging folder inside ``out``; on success ``publish`` it into ``out``.
+
+    Yields ``(stage, stale)``: append to ``stale`` files of an earlier run that this one does
+    not replace. The staging folder is removed whatever happens.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
+    stale: list[Path] = []
     try:
+        yield stage, stale
+        publish(stage, out, stale)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def write_run(out: Path | str, result, *, rrd: bool = True, figs: bool = True,
+              extra: dict | None = None) -> None:
+    """Write the run's files into ``out`` atomically."""
+    out = Path(out)
+    with staged(out) as (stage, stale):
         save_npz(result, stage / "results.npz")
         (stage / "metrics.json").write_text(dumps(metrics_doc(result, extra)))
         save_toml(result.config, stage / "config.toml")
@@ -138,12 +154,10 @@ def write_run(out: Path | str, result, *, rrd: bool = True, figs: bool = True,
                 writer.join()
             if child and os.waitpid(child, 0)[1] != 0:
                 figures.run_figures(result, stage / "figures", part=(1, 2))  # child failed
-        stale = [] if rrd else [out / "run.rrd"]
-        if not figs or len(result.t) <= 1:
+        if not rrd:
+            stale.append(out / "run.rrd")
+        if not draw:
             stale += sorted((out / "figures").glob("*.png"))
-        return publish(stage, out, stale)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
 
 
 def _fork_figures(result, folder: Path) -> int | None:

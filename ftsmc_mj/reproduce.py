@@ -8,15 +8,13 @@ The table (``reproduction.md``) is generated from the runs it reports; with a ch
 from __future__ import annotations
 
 import math
-import shutil
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from . import config, figures, output
-from .metrics import chatter, compute
+from .metrics import chatter, compute, settling_times
 
 MODELS = ("design", "paper", "physical")
 TOL_S2, TOL_S1, TOL_S = 1e-4, 1e-3, 1e-4
@@ -29,13 +27,9 @@ def default_docs_dir() -> Path | None:
 
 
 def first_stay(t: np.ndarray, x: np.ndarray, tol: float) -> float:
-    """First time after which max_i |x_i| ≤ tol to the end of the run (NaN if never)."""
-    bad = np.nonzero(np.abs(x).max(axis=1) > tol)[0]
-    if len(bad) == 0:
-        return float(t[0])
-    if bad[-1] == len(t) - 1:
-        return math.nan
-    return float(t[bad[-1] + 1])
+    """First time after which max_i |x_i| ≤ tol to the end of the run (NaN if never): the
+    latest of the per-axis settling times."""
+    return float(np.max(settling_times(t, x, (tol,) * x.shape[1])))
 
 
 def _runs(quiet: bool) -> dict:
@@ -235,8 +229,7 @@ def reproduce(out: Path, docs: Path | None, quiet: bool = False) -> int:
     out = output.prepare_out(out)
     runs = _runs(quiet)
     md, _ = table(runs)
-    stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
-    try:
+    with output.staged(out) as (stage, _):
         figdir = stage / "figures"
         figures.case41_figures(runs[("4.1", "ftsmc", "paper")], figdir)
         figures.case42_figures({c: runs[("4.2", c, "paper")] for c in ("ftsmc", "dobsmc")},
@@ -245,20 +238,12 @@ def reproduce(out: Path, docs: Path | None, quiet: bool = False) -> int:
             figures.case42_figures({c: runs[("4.2", c, m)] for c in ("ftsmc", "dobsmc")},
                                    stage / "figures" / m)
         (stage / "reproduction.md").write_text(HEADER + md + FOOTER)
-        output.publish(stage, out)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
     if docs is not None:
-        docs = Path(docs)
-        stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=docs))
-        try:
+        with output.staged(docs) as (stage, _):
             figures.case41_figures(runs[("4.1", "ftsmc", "paper")], stage / "figures", dpi=55)
             figures.case42_figures({c: runs[("4.2", c, "paper")] for c in ("ftsmc", "dobsmc")},
                                    stage / "figures", dpi=55)
             (stage / "reproduction.md").write_text(HEADER + md + FOOTER)
-            output.publish(stage, docs)
-        finally:
-            shutil.rmtree(stage, ignore_errors=True)
     if not quiet:
         print(md)
         print(f"wrote {out}/reproduction.md and figures" + (f"; refreshed {docs}" if docs else ""))
