@@ -19,13 +19,10 @@ import threading
 import time
 
 import psutil
+from bench_viewer import ARGS, CHROMIUM  # the Chromium flags this machine needs (one place)
 from playwright.sync_api import sync_playwright
 
 from ftsmc_mj import config, viewer
-
-ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
-        "--disable-quic", "--no-first-run", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync"]
 
 
 class _Count(logging.Handler):
@@ -58,7 +55,7 @@ def main() -> None:
     t_end = time.time() + duration
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True,
+            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True,
                                         args=ARGS)
             while time.time() < t_end:
                 pages = []
