@@ -14,7 +14,10 @@
 <mujoco model="ftsmc_vessel">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.001" integrator="RK4" gravity="0 0 0">
-    <flag contact="disable"/>
+    <!-- No contacts (a floor would brake the hull), no constraints (no limits, no equality),
+         no gravity (planar joints): skipping these stages cuts mj_step from 7.2 to 6.0 us
+         here (benchmarks/bench_step.py) and changes no number (tests/test_plant.py). -->
+    <flag contact="disable" constraint="disable" gravity="disable"/>
   </option>
   <!-- nuserdata: layout in _native/passive.c -->
   <size nuserdata="36"/>

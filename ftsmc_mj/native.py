@@ -25,6 +25,7 @@ from pathlib import Path
 import mujoco
 
 _SRC = Path(__file__).with_name("_native") / "passive.c"
+_saved_timer: int | None = None
 
 
 def _mujoco_lib() -> Path:
@@ -78,7 +79,8 @@ def install_callback() -> None:
     """Install the hull callback as MuJoCo's (process-global) ``mjcb_passive``.
 
     It only acts on data whose userdata carries the ftsmc-mj magic number, so other models in
-    the same process are not affected. Refuses to replace somebody else's callback.
+    the same process are not affected. Refuses to replace somebody else's callback. The first
+    call also switches off MuJoCo's profiler clock (:func:`disable_profiler_timer`).
     """
     lib = library()
     if lib.ftsmc_installed():
@@ -88,6 +90,35 @@ def install_callback() -> None:
     lib.ftsmc_install()
     if not lib.ftsmc_installed():  # pragma: no cover - would mean two libmujoco copies
         raise RuntimeError("could not install the MuJoCo passive callback")
+    disable_profiler_timer()
+
+
+def disable_profiler_timer() -> None:
+    """Switch off MuJoCo's built-in profiler clock (``mjcb_time``) for this process.
+
+    MuJoCo 4.0.1 ships with ``mjcb_time`` set, so every ``mj_step`` reads the clock about 40
+    times to fill ``data.timer``; for this 3-DOF hull that is 2.5 of its 9.6 µs per RK4 step
+    (measured here; benchmarks/bench_step.py). Nothing in ftsmc_mj reads ``data.timer``, and
+    the clock never enters the physics: results are bit-identical with or without it
+    (tests/test_plant.py). :func:`restore_profiler_timer` puts it back for users who profile.
+    """
+    global _saved_timer
+    ptr = ctypes.c_void_p.in_dll(ctypes.CDLL(str(_mujoco_lib())), "mjcb_time")
+    if ptr.value:
+        _saved_timer = ptr.value
+        ptr.value = None
+
+
+def restore_profiler_timer() -> None:
+    """Undo :func:`disable_profiler_timer` (``data.timer`` durations are filled again)."""
+    ptr = ctypes.c_void_p.in_dll(ctypes.CDLL(str(_mujoco_lib())), "mjcb_time")
+    if _saved_timer and not ptr.value:
+        ptr.value = _saved_timer
+
+
+def profiler_timer_enabled() -> bool:
+    """Whether MuJoCo's ``mjcb_time`` profiler clock is set."""
+    return bool(ctypes.c_void_p.in_dll(ctypes.CDLL(str(_mujoco_lib())), "mjcb_time").value)
 
 
 def step_function():

@@ -164,3 +164,23 @@ def test_state_save_restore_continues_bit_for_bit():
     s2.set_state(st)
     s2.advance(1000, rec)
     assert np.array_equal(rec, whole.data)
+
+
+def test_profiler_clock_off_is_on_and_changes_nothing():
+    """The plant switches MuJoCo's mjcb_time profiler clock off (2.5 µs of a 9.6 µs step);
+    a run with the clock restored is bit-identical, and data.timer fills again."""
+    from ftsmc_mj import native
+
+    cfg = config.scenario("paper-4.2", duration=0.5)
+    fast = sim.run(cfg)
+    assert not native.profiler_timer_enabled()
+    native.restore_profiler_timer()
+    try:
+        assert native.profiler_timer_enabled()
+        s = sim.Simulation(cfg)
+        timed = sim.run(cfg)
+        s.advance(10)
+        assert s.plant.data.timer[0].duration > 0.0  # mjTIMER_STEP measured again
+    finally:
+        native.disable_profiler_timer()
+    assert np.array_equal(fast.data, timed.data, equal_nan=True)
