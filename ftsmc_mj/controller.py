@@ -33,7 +33,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit
 
-from .hydro import design_f, mv, ned_to_body, wrap_angle
+from .hydro import design_f3, mv3, n2b3, wrap_angle
 from .params import VesselParams
 from .validation import ConfigError, check_choice, check_int, check_nonneg, check_number
 
@@ -197,22 +197,20 @@ def ftsmc_kernel(P: np.ndarray, z: np.ndarray, eta: np.ndarray, eta_dot: np.ndar
     (m/s², m/s², rad/s²), S, S1, S2 into ``out`` (15,) and advances z in place (Euler).
     """
     psi = eta[2]
-    nu = ned_to_body(psi, eta_dot)
+    c, s = math.cos(psi), math.sin(psi)
+    u, v, r = n2b3(c, s, eta_dot[0], eta_dot[1], eta_dot[2])
     Minv = P[F_MINV:F_MINV + 9].reshape(3, 3)
     D = P[F_D:F_D + 9].reshape(3, 3)
     M = P[F_M:F_M + 9].reshape(3, 3)
-    f = design_f(Minv, D, psi, nu)
+    f = design_f3(Minv, D, c, s, u, v, r)
     phi = P[F_PHI]
     pq, pq1, pq2 = P[F_PQ], P[F_PQ1], P[F_PQ2]
-    nur = np.empty(3)
-    dhat = np.empty(3)
-    zdot = np.empty(3)
     for i in range(3):
         S = z[i] - eta_dot[i]                                            # (9)
         sw = _switch(S, phi)
         obs = (-P[F_K + i] * S - P[F_BETA + i] * sw - P[F_EPS + i] * sig(S, pq)
                - abs(f[i]) * sw)
-        dhat[i] = obs - f[i]                                             # (12)
+        dhat = obs - f[i]                                                # (12)
         e = eta[i] - yd[i]
         if i == 2:
             e = wrap_angle(e)
@@ -223,18 +221,17 @@ def ftsmc_kernel(P: np.ndarray, z: np.ndarray, eta: np.ndarray, eta_dot: np.ndar
         if P[F_SING] != 0.0 and a < P[F_FLOOR]:
             a = P[F_FLOOR]
         dsig = 0.0 if a == 0.0 else pq1 * a ** (pq1 - 1.0) * S1d
-        nur[i] = (-f[i] + yd_ddot[i] - P[F_A1 + i] * S1d - P[F_B1 + i] * dsig - dhat[i]
-                  - P[F_DELTA + i] * S2 - P[F_MU + i] * sig(S2, pq2))     # (23)
-        zdot[i] = obs + nur[i]                                           # (10)
+        nur = (-f[i] + yd_ddot[i] - P[F_A1 + i] * S1d - P[F_B1 + i] * dsig - dhat
+               - P[F_DELTA + i] * S2 - P[F_MU + i] * sig(S2, pq2))       # (23)
+        z[i] += h * (obs + nur)                                          # (10), Euler
+        out[i] = nur  # ν̂_r for now; ν̂ below
+        out[3 + i] = dhat
         out[6 + i] = S
         out[9 + i] = S1
         out[12 + i] = S2
     # ν̂ = g⁻¹ ν̂_r = M R(ψ)ᵀ ν̂_r   (g = R M⁻¹)
-    tau = mv(M, ned_to_body(psi, nur))
-    for i in range(3):
-        out[i] = tau[i]
-        out[3 + i] = dhat[i]
-        z[i] += h * zdot[i]
+    b0, b1, b2 = n2b3(c, s, out[0], out[1], out[2])
+    out[0], out[1], out[2] = mv3(M, b0, b1, b2)
 
 
 # packed DOB-SMC parameter layout
@@ -264,33 +261,31 @@ def dobsmc_kernel(P: np.ndarray, zeta: np.ndarray, eta: np.ndarray, eta_dot: np.
     TSM-DO's estimation error) has no counterpart here and is 0. The state is ζ (Euler).
     """
     psi = eta[2]
-    nu = ned_to_body(psi, eta_dot)
+    c, s = math.cos(psi), math.sin(psi)
+    u, v, r = n2b3(c, s, eta_dot[0], eta_dot[1], eta_dot[2])
     Minv = P[B_MINV:B_MINV + 9].reshape(3, 3)
     D = P[B_D:B_D + 9].reshape(3, 3)
     M = P[B_M:B_M + 9].reshape(3, 3)
-    f = design_f(Minv, D, psi, nu)
+    f = design_f3(Minv, D, c, s, u, v, r)
     phi = P[B_PHI]
-    nur = np.empty(3)
-    dhat = np.empty(3)
     for i in range(3):
         L = P[B_L + i]
-        dhat[i] = zeta[i] + L * eta_dot[i]
+        dhat = zeta[i] + L * eta_dot[i]
         e = eta[i] - yd[i]
         if i == 2:
             e = wrap_angle(e)
         S1d = eta_dot[i] - yd_dot[i]
-        s = S1d + P[B_LAM + i] * e
-        nur[i] = (-f[i] + yd_ddot[i] - P[B_LAM + i] * S1d - dhat[i] - P[B_K + i] * s
-                  - P[B_ETA + i] * _switch(s, phi))
+        sl = S1d + P[B_LAM + i] * e
+        nur = (-f[i] + yd_ddot[i] - P[B_LAM + i] * S1d - dhat - P[B_K + i] * sl
+               - P[B_ETA + i] * _switch(sl, phi))
+        zeta[i] += h * (-L * (zeta[i] + L * eta_dot[i] + f[i] + nur))
+        out[i] = nur  # ν̂_r for now; ν̂ below
+        out[3 + i] = dhat
         out[6 + i] = 0.0
         out[9 + i] = e
-        out[12 + i] = s
-    tau = mv(M, ned_to_body(psi, nur))
-    for i in range(3):
-        L = P[B_L + i]
-        out[i] = tau[i]
-        out[3 + i] = dhat[i]
-        zeta[i] += h * (-L * (zeta[i] + L * eta_dot[i] + f[i] + nur[i]))
+        out[12 + i] = sl
+    b0, b1, b2 = n2b3(c, s, out[0], out[1], out[2])
+    out[0], out[1], out[2] = mv3(M, b0, b1, b2)
 
 
 @njit(cache=True)

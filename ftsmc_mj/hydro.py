@@ -63,27 +63,34 @@ def rotation(psi: float) -> np.ndarray:
 
 
 @njit(cache=True)
+def b2n3(c: float, s: float, x0: float, x1: float, x2: float):
+    """R(ψ) x with c = cos ψ, s = sin ψ, as a tuple (the allocation-free core)."""
+    return (c * x0 - s * x1, s * x0 + c * x1, x2)
+
+
+@njit(cache=True)
+def n2b3(c: float, s: float, x0: float, x1: float, x2: float):
+    """R(ψ)ᵀ x with c = cos ψ, s = sin ψ, as a tuple (the allocation-free core)."""
+    return (c * x0 + s * x1, -s * x0 + c * x1, x2)
+
+
+@njit(cache=True)
+def _arr(t) -> np.ndarray:
+    out = np.empty(3)
+    out[0], out[1], out[2] = t
+    return out
+
+
+@njit(cache=True)
 def body_to_ned(psi: float, nu: np.ndarray) -> np.ndarray:
     """η̇ = R(ψ) ν (eq. 29, first line)."""
-    c = math.cos(psi)
-    s = math.sin(psi)
-    out = np.empty(3)
-    out[0] = c * nu[0] - s * nu[1]
-    out[1] = s * nu[0] + c * nu[1]
-    out[2] = nu[2]
-    return out
+    return _arr(b2n3(math.cos(psi), math.sin(psi), nu[0], nu[1], nu[2]))
 
 
 @njit(cache=True)
 def ned_to_body(psi: float, eta_dot: np.ndarray) -> np.ndarray:
     """ν = R(ψ)ᵀ η̇."""
-    c = math.cos(psi)
-    s = math.sin(psi)
-    out = np.empty(3)
-    out[0] = c * eta_dot[0] + s * eta_dot[1]
-    out[1] = -s * eta_dot[0] + c * eta_dot[1]
-    out[2] = eta_dot[2]
-    return out
+    return _arr(n2b3(math.cos(psi), math.sin(psi), eta_dot[0], eta_dot[1], eta_dot[2]))
 
 
 @njit(cache=True)
@@ -93,12 +100,17 @@ def wrap_angle(a):
 
 
 @njit(cache=True)
+def mv3(A: np.ndarray, x0: float, x1: float, x2: float):
+    """A x for a 3×3 A, as a tuple (the allocation-free core of ``mv``)."""
+    return (A[0, 0] * x0 + A[0, 1] * x1 + A[0, 2] * x2,
+            A[1, 0] * x0 + A[1, 1] * x1 + A[1, 2] * x2,
+            A[2, 0] * x0 + A[2, 1] * x1 + A[2, 2] * x2)
+
+
+@njit(cache=True)
 def mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     """A x for a 3×3 A, written out (numba's ``@`` calls BLAS: ~10× slower at this size)."""
-    out = np.empty(3)
-    for i in range(3):
-        out[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
-    return out
+    return _arr(mv3(A, x[0], x[1], x[2]))
 
 
 # --------------------------------------------------------------------------- hydrodynamics
@@ -153,15 +165,63 @@ def coriolis_rb_force(m: float, nu: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def current3(speed: float, direction: float, psi: float):
+    """Body-frame current ν_c as a tuple (core of ``current_body``)."""
+    return (speed * math.cos(direction - psi), speed * math.sin(direction - psi), 0.0)
+
+
+@njit(cache=True)
 def current_body(speed: float, direction: float, psi: float) -> np.ndarray:
     """Body-frame current velocity ν_c = [V_c cos(β_c − ψ), V_c sin(β_c − ψ), 0] (m/s).
 
     β_c = ``direction`` is where the current goes *towards* (Fossen 2011, eq. 8.82–8.83).
     """
-    out = np.zeros(3)
-    out[0] = speed * math.cos(direction - psi)
-    out[1] = speed * math.sin(direction - psi)
-    return out
+    return _arr(current3(speed, direction, psi))
+
+
+@njit(cache=True)
+def coriolis3(M: np.ndarray, u: float, v: float, r: float):
+    """C(ν)ν of ``coriolis_matrix`` as a tuple: [−(M22 v + M23 r) r, M11 u r, a u − b v]."""
+    a = M[1, 1] * v + M[1, 2] * r
+    b = M[0, 0] * u
+    return (-a * r, b * r, a * u - b * v)
+
+
+@njit(cache=True)
+def model_terms(model: int, M: np.ndarray, Minv: np.ndarray, D: np.ndarray, u: float,
+                v: float, r: float, nuc, t0: float, t1: float, t2: float, w0: float,
+                w1: float, w2: float):
+    """(ν̇, w_env) of ``model_nu_dot`` and ``env_force`` as tuples, for ν = (u, v, r), the
+    body-frame current ``nuc`` (``current3``), τ = (t0, t1, t2) and wind (w0, w1, w2).
+
+    The allocation-free core both functions call (one formula, one place)."""
+    c0, c1 = nuc[0], nuc[1]
+    if model == 2:
+        ur, vr, rr = u - c0, v - c1, r - 0.0
+        cn = coriolis3(M, ur, vr, rr)
+        dn = mv3(D, ur, vr, rr)
+        h0 = t0 + w0 - cn[0] - dn[0]
+        h1 = t1 + w1 - cn[1] - dn[1]
+        h2 = t2 + w2 - cn[2] - dn[2]
+        # M ν̇_r = h  ⇒  ν̇ = ν̇_c + M⁻¹h, ν̇_c = [r v_c, −r u_c, 0] (constant NED current)
+        a0, a1, a2 = mv3(Minv, h0, h1, h2)
+        a0 += r * c1
+        a1 -= r * c0
+        cu = coriolis3(M, u, v, r)
+        dc = mv3(D, c0, c1, 0.0)
+        md = mv3(M, r * c1, -r * c0, 0.0)
+        e0 = w0 - cn[0] + cu[0] + dc[0] + md[0]
+        e1 = w1 - cn[1] + cu[1] + dc[1] + md[1]
+        e2 = w2 - cn[2] + cu[2] + dc[2] + md[2]
+        return (a0, a1, a2), (e0, e1, e2)
+    dd = mv3(D, c0 - u, c1 - v, 0.0 - r)
+    a0, a1, a2 = mv3(Minv, t0 + w0 + dd[0], t1 + w1 + dd[1], t2 + w2 + dd[2])
+    if model == 0:
+        # design: η̈ = R M⁻¹(...) exactly, i.e. ν̇ = M⁻¹ h − r S ν, S ν = [−v, u, 0]
+        a0 += r * v
+        a1 -= r * u
+    dc = mv3(D, c0, c1, 0.0)
+    return (a0, a1, a2), (w0 + dc[0], w1 + dc[1], w2 + dc[2])
 
 
 @njit(cache=True)
@@ -171,27 +231,16 @@ def model_nu_dot(model: int, M: np.ndarray, Minv: np.ndarray, D: np.ndarray,
     """Body-frame acceleration ν̇ of plant ``model`` (0 design, 1 paper, 2 physical).
 
     ``tau`` is the applied (saturated) control, ``w_wind`` the wind force, both body frame.
-    Design: eq. 32–33 written in the body frame; paper: eq. 29; physical: Fossen's eq. 10.2.
+    Design: eq. 32–33 written in the body frame; paper: eq. 29; physical: Fossen's eq. 10.2:
+
+    * physical: M ν̇_r + C(ν_r) ν_r + D ν_r = τ + w, ν_r = ν − ν_c;
+    * paper: M ν̇ + D ν = τ + w + D ν_c;
+    * design: the paper's with η̈ = R M⁻¹(τ + w − Dν + Dν_c) exactly (no Ṙν term).
     """
-    nuc = current_body(cur_speed, cur_dir, psi)
-    h = np.empty(3)
-    if model == 2:
-        nur = nu - nuc
-        C = coriolis_matrix(M, nur)
-        h[:] = tau + w_wind - mv(C, nur) - mv(D, nur)
-        r = nu[2]
-        # M ν̇_r = h  ⇒  ν̇ = ν̇_c + M⁻¹h, ν̇_c = [r v_c, −r u_c, 0] (constant NED current)
-        out = mv(Minv, h)
-        out[0] += r * nuc[1]
-        out[1] -= r * nuc[0]
-        return out
-    h[:] = tau + w_wind + mv(D, nuc - nu)
-    out = mv(Minv, h)
-    if model == 0:
-        # design: η̈ = R M⁻¹(...) exactly, i.e. ν̇ = M⁻¹ h − r S ν, S ν = [−v, u, 0]
-        out[0] += nu[2] * nu[1]
-        out[1] -= nu[2] * nu[0]
-    return out
+    nuc = current3(cur_speed, cur_dir, psi)
+    acc, _ = model_terms(model, M, Minv, D, nu[0], nu[1], nu[2], nuc, tau[0], tau[1],
+                         tau[2], w_wind[0], w_wind[1], w_wind[2])
+    return _arr(acc)
 
 
 @njit(cache=True)
@@ -203,25 +252,24 @@ def env_force(model: int, M: np.ndarray, D: np.ndarray, nu: np.ndarray, psi: flo
     −M r S ν (design) or −C(ν)ν (physical): the wind, plus for the physical model everything
     the current changes in C, D and M ν̇_c.
     """
-    nuc = current_body(cur_speed, cur_dir, psi)
-    if model == 2:
-        nur = nu - nuc
-        r = nu[2]
-        nudc = np.zeros(3)
-        nudc[0] = r * nuc[1]
-        nudc[1] = -r * nuc[0]
-        return (w_wind - mv(coriolis_matrix(M, nur), nur) + mv(coriolis_matrix(M, nu), nu)
-                + mv(D, nuc) + mv(M, nudc))
-    return w_wind + mv(D, nuc)
+    nuc = current3(cur_speed, cur_dir, psi)
+    _, w = model_terms(model, M, M, D, nu[0], nu[1], nu[2], nuc, 0.0, 0.0, 0.0,  # ν̇ unused
+                       w_wind[0], w_wind[1], w_wind[2])
+    return _arr(w)
+
+
+@njit(cache=True)
+def eta_ddot3(c: float, s: float, u: float, v: float, r: float, a0: float, a1: float,
+              a2: float):
+    """η̈ = R(ψ)(ν̇ + r [−v, u, 0]) as a tuple (core of ``eta_ddot``)."""
+    return b2n3(c, s, a0 - r * v, a1 + r * u, a2)
 
 
 @njit(cache=True)
 def eta_ddot(psi: float, nu: np.ndarray, nu_dot: np.ndarray) -> np.ndarray:
     """η̈ = R(ψ) ν̇ + Ṙ(ψ) ν = R(ψ)(ν̇ + r [−v, u, 0])."""
-    a = nu_dot.copy()
-    a[0] -= nu[2] * nu[1]
-    a[1] += nu[2] * nu[0]
-    return body_to_ned(psi, a)
+    return _arr(eta_ddot3(math.cos(psi), math.sin(psi), nu[0], nu[1], nu[2], nu_dot[0],
+                          nu_dot[1], nu_dot[2]))
 
 
 @njit(cache=True)
@@ -236,9 +284,19 @@ def design_f_g(M_inv: np.ndarray, D: np.ndarray, psi: float, nu: np.ndarray):
 
 
 @njit(cache=True)
+def design_f3(M_inv: np.ndarray, D: np.ndarray, c: float, s: float, u: float, v: float,
+              r: float):
+    """f(x) = −R(ψ) M⁻¹ D ν of eq. 33 as a tuple, c = cos ψ, s = sin ψ (allocation-free)."""
+    d0, d1, d2 = mv3(D, u, v, r)
+    m0, m1, m2 = mv3(M_inv, d0, d1, d2)
+    f0, f1, f2 = b2n3(c, s, m0, m1, m2)
+    return (-f0, -f1, -f2)
+
+
+@njit(cache=True)
 def design_f(M_inv: np.ndarray, D: np.ndarray, psi: float, nu: np.ndarray) -> np.ndarray:
     """f(x) = −R(ψ) M⁻¹ D ν of eq. 33 (the hot-path form of ``design_f_g``)."""
-    return -body_to_ned(psi, mv(M_inv, mv(D, nu)))
+    return _arr(design_f3(M_inv, D, math.cos(psi), math.sin(psi), nu[0], nu[1], nu[2]))
 
 
 # --------------------------------------------------------------------------- wind
@@ -263,14 +321,22 @@ def wind_force(speed: float, direction: float, psi: float, nu: np.ndarray,
     C_N is mirrored through sgn(γ), so N(−γ) = −N(γ) (MSS ``blendermann94.m`` is not).
     C_{Dl,AF} is the bow value for g < π/2 and the stern value otherwise.
     """
+    return _arr(wind3(speed, direction, psi, nu[0], nu[1], area_front, area_lat, length, cdt,
+                      cdl_af_bow, cdl_af_stern, delta, s_l, rho_air))
+
+
+@njit(cache=True)
+def wind3(speed: float, direction: float, psi: float, u: float, v: float,
+          area_front: float, area_lat: float, length: float, cdt: float, cdl_af_bow: float,
+          cdl_af_stern: float, delta: float, s_l: float, rho_air: float):
+    """``wind_force`` as a tuple, for body velocities (u, v) (the allocation-free core)."""
     uw = -speed * math.cos(direction - psi)
     vw = -speed * math.sin(direction - psi)
-    urw = nu[0] - uw
-    vrw = nu[1] - vw
-    out = np.zeros(3)
+    urw = u - uw
+    vrw = v - vw
     vr2 = urw * urw + vrw * vrw
     if vr2 == 0.0:
-        return out
+        return (0.0, 0.0, 0.0)
     gamma = -math.atan2(vrw, urw)
     g = abs(gamma)
     sgn = 1.0 if gamma > 0.0 else (-1.0 if gamma < 0.0 else 0.0)
@@ -282,10 +348,7 @@ def wind_force(speed: float, direction: float, psi: float, nu: np.ndarray,
     cy = cdt * math.sin(g) / dlt
     cn = (s_l / length - 0.18 * (g - 0.5 * math.pi)) * cy
     q = 0.5 * rho_air * vr2
-    out[0] = q * cx * area_front
-    out[1] = sgn * q * cy * area_lat
-    out[2] = sgn * q * cn * area_lat * length
-    return out
+    return (q * cx * area_front, sgn * q * cy * area_lat, sgn * q * cn * area_lat * length)
 
 
 # --------------------------------------------------------------------------- gusts

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import mujoco
 
+from ._cache import cache_dir
+
 _SRC = Path(__file__).with_name("_native") / "passive.c"
 _saved_timer: int | None = None
 
@@ -36,12 +38,6 @@ def _mujoco_lib() -> Path:
     return libs[0]
 
 
-def _cache_dir() -> Path:
-    base = os.environ.get("FTSMC_MJ_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "ftsmc_mj")
-    return Path(base)
-
-
 @lru_cache(maxsize=1)
 def library() -> ctypes.CDLL:
     """The compiled helper, built if needed. Raises RuntimeError with the compiler's output."""
@@ -49,7 +45,7 @@ def library() -> ctypes.CDLL:
     lib_mj = _mujoco_lib()
     key = hashlib.sha256(src + mujoco.__version__.encode() + sysconfig.get_platform().encode()
                          + str(lib_mj).encode()).hexdigest()[:16]
-    out = _cache_dir() / f"ftsmc_native_{key}.so"
+    out = cache_dir() / f"ftsmc_native_{key}.so"
     if not out.exists():
         cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
         if cc is None:

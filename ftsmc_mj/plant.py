@@ -73,15 +73,21 @@ def _resolve_xml(xml_path: Path | str | None) -> Path:
 
 
 @njit(cache=True)
+def plant_wind3(P: np.ndarray, gust: float, psi: float, u: float, v: float):
+    """Body-frame wind force (tuple) at this instant, with the current gust speed (m/s)."""
+    if P[P_WIND_ON] == 0.0:
+        return (0.0, 0.0, 0.0)
+    w = P[P_WIND_V] + (gust if P[P_GUST_ON] != 0.0 else 0.0)
+    if w < 0.0:
+        w = 0.0
+    return hydro.wind3(w, P[P_WIND_DIR], psi, u, v, P[P_AF], P[P_AL], P[P_LEN], P[P_CDT],
+                       P[P_CDLB], P[P_CDLS], P[P_DELTA], P[P_SL], P[P_RHO])
+
+
+@njit(cache=True)
 def plant_wind(P: np.ndarray, gust: float, psi: float, nu: np.ndarray) -> np.ndarray:
     """Body-frame wind force at this instant, with the current gust speed (m/s)."""
-    if P[P_WIND_ON] == 0.0:
-        return np.zeros(3)
-    v = P[P_WIND_V] + (gust if P[P_GUST_ON] != 0.0 else 0.0)
-    if v < 0.0:
-        v = 0.0
-    return hydro.wind_force(v, P[P_WIND_DIR], psi, nu, P[P_AF], P[P_AL], P[P_LEN], P[P_CDT],
-                            P[P_CDLB], P[P_CDLS], P[P_DELTA], P[P_SL], P[P_RHO])
+    return hydro._arr(plant_wind3(P, gust, psi, nu[0], nu[1]))
 
 
 @njit(cache=True)
@@ -95,43 +101,51 @@ def plant_pre_step(P: np.ndarray, gust: float, qpos: np.ndarray, qvel: np.ndarra
     ``out`` (18,) receives ν (0:3), η̇ (3:6), τ applied (6:9), w_env (9:12), the wind (12:15)
     and the true augmented disturbance D of eq. 8 (15:18), all at t_k. Returns 0, or 1 when
     a command is not finite or, without limits, would exceed MuJoCo's control range.
+
+    Allocation-free (tuples and ``out``): it runs once per control step.
     """
     psi = qpos[2]
-    eta_dot = qvel[:3]
-    nu = hydro.ned_to_body(psi, eta_dot)
-    wind = plant_wind(P, gust, psi, nu) + w_exo
-    tau = np.empty(3)
+    c, s = math.cos(psi), math.sin(psi)
+    u, v, r = hydro.n2b3(c, s, qvel[0], qvel[1], qvel[2])
+    wd = plant_wind3(P, gust, psi, u, v)
+    w0, w1, w2 = wd[0] + w_exo[0], wd[1] + w_exo[1], wd[2] + w_exo[2]
     for i in range(3):
-        c = tau_cmd[i]
-        if not math.isfinite(c):
+        cmd = tau_cmd[i]
+        if not math.isfinite(cmd):
             return 1
         lo = P[P_LO + i]
         hi = P[P_HI + i]
-        tau[i] = lo if c < lo else (hi if c > hi else c)
+        t = lo if cmd < lo else (hi if cmd > hi else cmd)
         # With limits the motor's output is the clipped command whatever its size, so the
         # clipped value goes to ctrl (MuJoCo clips it again, to the same number). Without
         # limits a command whose ctrl would approach MuJoCo's 1e10 is refused: MuJoCo would
         # silently zero every actuator force.
-        if abs(tau[i]) > MAX_CTRL * CTRL_SCALE:
+        if abs(t) > MAX_CTRL * CTRL_SCALE:
             return 1
-        ctrl[i] = tau[i] / CTRL_SCALE
-        userdata[U_WIND + i] = wind[i]
+        ctrl[i] = t / CTRL_SCALE
+        out[6 + i] = t
+    userdata[U_WIND] = w0
+    userdata[U_WIND + 1] = w1
+    userdata[U_WIND + 2] = w2
     model = int(P[P_MODEL])
     M = P[P_M:P_M + 9].reshape(3, 3)
     Minv = P[P_MINV:P_MINV + 9].reshape(3, 3)
     D = P[P_D:P_D + 9].reshape(3, 3)
-    w_env = hydro.env_force(model, M, D, nu, psi, wind, P[P_CUR_V], P[P_CUR_DIR])
-    nu_dot = hydro.model_nu_dot(model, M, Minv, D, nu, psi, tau, wind, P[P_CUR_V],
-                                P[P_CUR_DIR])
-    acc = hydro.eta_ddot(psi, nu, nu_dot)
-    f = hydro.design_f(Minv, D, psi, nu)
-    d_true = acc - f - hydro.body_to_ned(psi, hydro.mv(Minv, tau_cmd))  # η̈ − f − g ν̂ (eq. 8)
-    out[0:3] = nu
-    out[3:6] = eta_dot
-    out[6:9] = tau
-    out[9:12] = w_env
-    out[12:15] = wind
-    out[15:18] = d_true
+    nuc = hydro.current3(P[P_CUR_V], P[P_CUR_DIR], psi)
+    nd, we = hydro.model_terms(model, M, Minv, D, u, v, r, nuc, out[6], out[7], out[8],
+                               w0, w1, w2)
+    acc = hydro.eta_ddot3(c, s, u, v, r, nd[0], nd[1], nd[2])
+    f = hydro.design_f3(Minv, D, c, s, u, v, r)
+    gm = hydro.mv3(Minv, tau_cmd[0], tau_cmd[1], tau_cmd[2])
+    gn = hydro.b2n3(c, s, gm[0], gm[1], gm[2])
+    out[0], out[1], out[2] = u, v, r
+    out[3], out[4], out[5] = qvel[0], qvel[1], qvel[2]
+    out[9], out[10], out[11] = we
+    out[12], out[13], out[14] = w0, w1, w2
+    # the true D of eq. 8: η̈ − f − g ν̂
+    out[15] = acc[0] - f[0] - gn[0]
+    out[16] = acc[1] - f[1] - gn[1]
+    out[17] = acc[2] - f[2] - gn[2]
     return 0
 
 

@@ -108,3 +108,29 @@ def test_same_seed_same_results_across_processes(tmp_path):
     there = np.load(out / "results.npz")
     for name, arr in here.arrays().items():
         assert np.array_equal(arr, there[name]), name
+
+
+def test_numba_cache_is_keyed_by_every_source_file(tmp_path):
+    """numba checks only the defining file's mtime, so a change to hydro.py would leave
+    sim._run_chunk's cached machine code stale; the package's cache directory is named by a
+    hash over all its sources, so any edit selects a fresh one."""
+    import shutil
+
+    from ftsmc_mj import _cache, sim
+
+    h0 = _cache.sources_hash()
+    from numba.core.caching import CacheImpl
+
+    locs = [c for c in CacheImpl._locator_classes if getattr(c, "_ftsmc_path", None)]
+    assert len(locs) == 1 and locs[0]._ftsmc_path.endswith(f"numba-{h0}")
+    assert sim._run_chunk._cache._cache_path.startswith(locs[0]._ftsmc_path)
+    copy = tmp_path / "pkg"
+    shutil.copytree(_cache.PACKAGE_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    old = _cache.PACKAGE_DIR
+    try:
+        _cache.PACKAGE_DIR = copy
+        assert _cache.sources_hash() == h0
+        (copy / "hydro.py").write_text((copy / "hydro.py").read_text() + "\n# edit\n")
+        assert _cache.sources_hash() != h0
+    finally:
+        _cache.PACKAGE_DIR = old
