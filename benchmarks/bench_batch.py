@@ -1,111 +1,88 @@
-"""Batched stepping (issue 6, groundwork): many hulls with ``mujoco.batch.Batch``.
+"""Batched closed loop (issue 6): µs per hull-step at N = 1, 16, 256, 1024, side by side with
+bare batched stepping of the same model, for 1 and 2 threads.
 
-Each simulation is one hull with its own state row (qpos, qvel, ctrl and userdata, so the
-per-stage C callback sees that hull's parameters); a numba loop runs the controller and
-the plant's per-period step for every row, then ``Batch.step`` advances all of them on 2
-threads. Prints, side by side for N = 1, 16, 256, 1024:
+* bare: ``mujoco.batch.Batch.step`` alone on a batch of the same model, the hull callback
+  switched off (MuJoCo's batched RK4, nothing of ours);
+* closed loop, both engines of ``batch.BatchRun``: ``threads`` (the default) and
+  ``mujoco.batch`` (controller, plant forces per RK4 stage, wind, gusts, every row
+  recorded, metrics, state checks);
+* single: ``sim.run`` of one configuration, for comparison (no batching).
 
-* bare batched stepping (``Batch.step`` alone), µs per hull-step;
-* the batched closed loop, µs per hull-step, and its ratio to bare;
-and checks that a batched hull's trajectory is bit-identical to the same run alone.
-Run: ``python benchmarks/bench_batch.py``. Not yet a product feature (see issue 6).
+Medians of 3 interleaved rounds. Also checks that hull 3 of a batch of 8 is bit-identical to
+the same run alone. Run: ``python benchmarks/bench_batch.py [--quick]``.
 """
 
 from __future__ import annotations
 
 import statistics
+import sys
 import time
 
 import numpy as np
-from mujoco.batch import Batch
-from numba import njit
 
-from ftsmc_mj import config, sim
-from ftsmc_mj.controller import N_OUT, controller_kernel
-from ftsmc_mj.plant import plant_post_step, plant_pre_step
+from ftsmc_mj import batch, config, sim
 
-H = 0.001
+ROUNDS = 3
 
 
-@njit(cache=True)
-def pre(k, h, qpos, qvel, ctrl, udata, Ps, gust, kinds, CPs, cstates, RP):
-    """Controller and plant pre-step of every hull for control step k (no recording)."""
-    yd, yd1, yd2 = np.empty(3), np.empty(3), np.empty(3)
-    cout, pout, z3 = np.empty(N_OUT), np.empty(18), np.zeros(3)
-    sim.reference(RP, k * h, yd, yd1, yd2)
-    for i in range(qpos.shape[0]):
-        eta = qpos[i, :3].copy()
-        ed = qvel[i, :3].copy()
-        controller_kernel(kinds[i], CPs[i], cstates[i], eta, ed, yd, yd1, yd2, h, cout)
-        plant_pre_step(Ps[i], gust[i], qpos[i], qvel[i], ctrl[i], udata[i], cout[0:3], z3,
-                       pout)
+def cfgs_for(n: int, steps: int) -> list:
+    base = config.scenario("paper-4.2", duration=steps * 0.001)
+    return [config.apply_overrides(base, {"seed": i}) for i in range(n)]
 
 
-@njit(cache=True)
-def post(k, Ps, gust, seeds):
-    for i in range(gust.shape[0]):
-        gust[i] = plant_post_step(Ps[i], gust[i], np.uint64(seeds[i]), k)
+def closed(n: int, steps: int, nthread: int, engine: str = "threads") -> float:
+    br = batch.BatchRun(cfgs_for(n, steps), nthread=nthread, engine=engine)
+    t = time.perf_counter()
+    br.run()
+    return (time.perf_counter() - t) / (n * steps) * 1e6
 
 
-class Batched:
-    """N copies of a configuration (seeds 0…N−1) on one ``Batch``."""
+def bare(n: int, steps: int, nthread: int) -> float:
+    br = batch.BatchRun(cfgs_for(n, 1), nthread=nthread, engine="mujoco.batch")
+    br.udata[:, 32] = 0.0  # callback off: MuJoCo alone
+    br.b.step()
+    t = time.perf_counter()
+    for _ in range(steps):
+        br.b.step()
+    return (time.perf_counter() - t) / (n * steps) * 1e6
 
-    def __init__(self, cfg, n: int, nthread: int = 2) -> None:
-        sims = [sim.Simulation(config.apply_overrides(cfg, {"seed": i})) for i in range(n)]
-        self.b = Batch(sims[0].plant.model, nsim=n, nthread=nthread)
-        self.qpos, self.qvel = self.b.bind("qpos"), self.b.bind("qvel")
-        self.ctrl, self.ud = self.b.bind("ctrl"), self.b.bind("userdata")
-        for i, s in enumerate(sims):
-            self.qpos[i], self.qvel[i] = s.plant.data.qpos, s.plant.data.qvel
-            self.ud[i] = s.plant.data.userdata
-        self.b.forward()
-        self.Ps = np.array([s.plant.P for s in sims])
-        self.kinds = np.array([s.controller.kind for s in sims])
-        self.CPs = np.array([s.controller.P for s in sims])
-        self.cst = np.array([s.controller.state for s in sims])
-        self.seeds = np.array([s.plant.seed for s in sims], dtype=np.uint64)
-        self.gust = np.zeros(n)
-        self.RP = cfg.reference.packed()
-        self.k = 0
 
-    def step(self) -> None:
-        pre(self.k, H, self.qpos, self.qvel, self.ctrl, self.ud, self.Ps, self.gust,
-            self.kinds, self.CPs, self.cst, self.RP)
-        self.b.step()
-        post(self.k, self.Ps, self.gust, self.seeds)
-        self.k += 1
+def single(steps: int) -> float:
+    cfg = cfgs_for(1, steps)[0]
+    t = time.perf_counter()
+    sim.run(cfg)
+    return (time.perf_counter() - t) / steps * 1e6
 
 
 def main() -> None:
+    quick = "--quick" in sys.argv
     cfg = config.scenario("paper-4.2", duration=2.0)
-    # identity: hull 3 of a batch of 8 against the same configuration run alone
-    bt = Batched(cfg, 8)
-    traj = np.zeros((cfg.n_steps, 3))
-    for k in range(cfg.n_steps):
-        traj[k] = bt.qpos[3, :3]
-        bt.step()
-    alone = sim.run(config.apply_overrides(cfg, {"seed": 3}))
-    same = np.array_equal(alone.eta, traj)
-    print(f"batched hull 3 of 8 against the same run alone, {cfg.n_steps} steps: "
-          f"{'bit-identical' if same else 'DIFFERENT'}")
-    print("N      bare µs/hull-step   closed loop µs/hull-step   ratio")
+    cfgs = [config.apply_overrides(cfg, {"seed": i}) for i in range(8)]
+    alone = sim.run(cfgs[3])
+    for engine in batch.ENGINES:
+        res = batch.run_batch(cfgs, nthread=2, engine=engine)
+        same = np.array_equal(alone.data, res[3].data) and np.array_equal(alone.extra["acc"],
+                                                                          res[3].extra["acc"])
+        print(f"{engine}: hull 3 of a batch of 8 against the same run alone, {cfg.n_steps} "
+              f"steps, every row and metric: {'bit-identical' if same else 'DIFFERENT'}")
+        closed(4, 50, 1, engine), closed(4, 50, 2, engine)  # compile
+    budget = 50_000 if quick else 200_000
+    s = statistics.median(single(budget) for _ in range(ROUNDS))
+    print(f"single run (sim.run, no batch): {s:.2f} µs per step")
+    print("µs per hull-step; ratio = closed loop / bare")
+    print("N      threads  bare Batch.step   threads engine (ratio)   mujoco.batch engine (ratio)")
     for n in (1, 16, 256, 1024):
-        steps = max(20, 20000 // n)
-        bt = Batched(cfg, n)
-        bt.step()  # warm-up
-        bare, closed = [], []
-        for _ in range(3):  # interleaved
-            t = time.perf_counter()
-            for _ in range(steps):
-                bt.b.step()
-            bare.append((time.perf_counter() - t) / steps / n * 1e6)
-            bt = Batched(cfg, n)
-            t = time.perf_counter()
-            for _ in range(steps):
-                bt.step()
-            closed.append((time.perf_counter() - t) / steps / n * 1e6)
-        b, c = statistics.median(bare), statistics.median(closed)
-        print(f"{n:<6d} {b:10.2f}          {c:10.2f}                {c / b:5.2f}")
+        steps = max(100, budget // n)
+        for nt in (1, 2):
+            b, c, m = [], [], []
+            for _ in range(ROUNDS):
+                b.append(bare(n, steps, nt))
+                c.append(closed(n, steps, nt, "threads"))
+                m.append(closed(n, steps, nt, "mujoco.batch"))
+            bm, cm, mm = (statistics.median(x) for x in (b, c, m))
+            print(f"{n:<6d} {nt:<8d} {bm:8.2f}          {cm:8.2f} ({cm / bm:4.2f})          "
+                  f"{mm:8.2f} ({mm / bm:4.2f})")
+    print("targets: closed loop ≤ 1.5 µs per hull-step at N ≥ 256, ≤ 1.5× bare")
 
 
 if __name__ == "__main__":

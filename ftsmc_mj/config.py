@@ -10,6 +10,7 @@ gain X). ``to_dict``/``from_dict`` and ``save_toml``/``load_toml`` round-trip ex
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 import typing
@@ -142,8 +143,7 @@ class Config:
 
 
 def _resolve_type(f: dataclasses.Field) -> Any:
-    hints = typing.get_type_hints(Config)
-    return hints.get(f.name, f.type)
+    return _section_types(Config).get(f.name, f.type)
 
 
 # ------------------------------------------------------------------ scenarios
@@ -188,7 +188,9 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
+@functools.cache
 def _section_types(cls: type) -> dict[str, Any]:
+    # cached: evaluating the annotations was 93 % of building a Config (14.7 ms)
     return typing.get_type_hints(cls)
 
 

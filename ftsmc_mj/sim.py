@@ -125,6 +125,80 @@ def _accumulate(acc, t, row):
             acc[A_PREV_TAU + i] = tau
 
 
+# scratch layout of ``step_pre`` (one per simulation): y_d, ẏ_d, ÿ_d, controller and plant
+# outputs, η, η̇, and a zero 3-vector
+W_YD, W_COUT = 0, 9
+W_POUT = W_COUT + N_OUT
+W_ETA = W_POUT + 18
+W_ZERO = W_ETA + 6
+W_SIZE = W_ZERO + 3
+
+
+@njit(cache=True, nogil=True)
+def step_pre(k, h, qpos, qvel, ctrl, udata, P, gust, kind, CP, cstate, RP, rec, rec_every,
+             last, acc, wk) -> int:
+    """Control step k up to MuJoCo's step: reference, controller, the plant's ctrl and wind,
+    row ``last`` (recorded to ``rec`` when k % rec_every == 0), metric accumulators.
+
+    Returns STATUS_OK, or STATUS_BAD_CMD (nothing recorded for step k). ``wk`` is scratch
+    (``W_SIZE``, its zero part left zero). The one copy of the loop body: single runs
+    (``_run_chunk``) and batched runs (``batch``) both call it.
+    """
+    yd = wk[W_YD:W_YD + 3]
+    yd1 = wk[W_YD + 3:W_YD + 6]
+    yd2 = wk[W_YD + 6:W_YD + 9]
+    cout = wk[W_COUT:W_COUT + N_OUT]
+    pout = wk[W_POUT:W_POUT + 18]
+    eta = wk[W_ETA:W_ETA + 3]
+    eta_dot = wk[W_ETA + 3:W_ETA + 6]
+    zero3 = wk[W_ZERO:W_ZERO + 3]
+    t = k * h
+    for i in range(3):
+        eta[i] = qpos[i]
+        eta_dot[i] = qvel[i]
+    reference(RP, t, yd, yd1, yd2)
+    last[19:22] = cstate[:3]  # z at t_k, before the controller advances it
+    controller_kernel(kind, CP, cstate, eta, eta_dot, yd, yd1, yd2, h, cout)
+    if plant_pre_step(P, gust, qpos, qvel, ctrl, udata, cout[0:3], zero3, pout) != 0:
+        return STATUS_BAD_CMD
+    last[0] = t
+    last[1:4] = eta
+    last[4:7] = pout[0:3]
+    last[7:10] = eta_dot
+    last[10:13] = yd
+    last[13:16] = yd1
+    last[16:19] = yd2
+    last[22:25] = cout[6:9]
+    last[25:28] = cout[9:12]
+    last[28:31] = cout[12:15]
+    last[31:34] = cout[3:6]
+    last[34:37] = pout[15:18]
+    last[37:40] = cout[0:3]
+    last[40:43] = pout[6:9]
+    last[43:46] = pout[9:12]
+    _accumulate(acc, t, last)
+    if rec_every > 0 and k % rec_every == 0:
+        r = k // rec_every
+        if r < rec.shape[0]:  # numba does not bounds-check: never write past the end
+            rec[r, :] = last
+    return STATUS_OK
+
+
+@njit(cache=True, nogil=True)
+def step_post(k, P, env, seed, qpos, qvel) -> int:
+    """After MuJoCo's step k: the gust for t_{k+1} (``env[0]``), then the state checks.
+
+    Returns STATUS_OK, STATUS_NONFINITE or STATUS_BOUND (bounds: ``STATUS_TEXT``)."""
+    env[0] = plant_post_step(P, env[0], seed, k)
+    for i in range(3):
+        if not (math.isfinite(qpos[i]) and math.isfinite(qvel[i])):
+            return STATUS_NONFINITE
+    if (abs(qpos[0]) > 1e7 or abs(qpos[1]) > 1e7 or abs(qvel[0]) > 100.0
+            or abs(qvel[1]) > 100.0 or abs(qvel[2]) > 10.0):
+        return STATUS_BOUND
+    return STATUS_OK
+
+
 @njit(cache=True, nogil=True)
 def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, kind, CP, cstate,
                RP, h, k0, nsteps, rec, rec_every, last, acc):
@@ -134,54 +208,17 @@ def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k
     k // rec_every when that row exists (rec_every = 0: none); ``last`` always receives the
     newest row; every row is folded into the metric accumulators ``acc``.
     """
-    yd = np.empty(3)
-    yd1 = np.empty(3)
-    yd2 = np.empty(3)
-    cout = np.empty(N_OUT)
-    pout = np.empty(18)
-    eta = np.empty(3)
-    eta_dot = np.empty(3)
-    zero3 = np.zeros(3)
+    wk = np.zeros(W_SIZE)
     for j in range(nsteps):
         k = k0 + j
-        t = k * h
-        for i in range(3):
-            eta[i] = qpos[i]
-            eta_dot[i] = qvel[i]
-        reference(RP, t, yd, yd1, yd2)
-        last[19:22] = cstate[:3]  # z at t_k, before the controller advances it
-        controller_kernel(kind, CP, cstate, eta, eta_dot, yd, yd1, yd2, h, cout)
-        if plant_pre_step(P, env[0], qpos, qvel, ctrl, udata, cout[0:3], zero3, pout) != 0:
+        if step_pre(k, h, qpos, qvel, ctrl, udata, P, env[0], kind, CP, cstate, RP, rec,
+                    rec_every, last, acc, wk) != STATUS_OK:
             return j, STATUS_BAD_CMD
-        last[0] = t
-        last[1:4] = eta
-        last[4:7] = pout[0:3]
-        last[7:10] = eta_dot
-        last[10:13] = yd
-        last[13:16] = yd1
-        last[16:19] = yd2
-        last[22:25] = cout[6:9]
-        last[25:28] = cout[9:12]
-        last[28:31] = cout[12:15]
-        last[31:34] = cout[3:6]
-        last[34:37] = pout[15:18]
-        last[37:40] = cout[0:3]
-        last[40:43] = pout[6:9]
-        last[43:46] = pout[9:12]
-        _accumulate(acc, t, last)
-        if rec_every > 0 and k % rec_every == 0:
-            r = k // rec_every
-            if r < rec.shape[0]:  # numba does not bounds-check: never write past the end
-                rec[r, :] = last
         if stepf(mptr, dptr, nsub) != 0:
             return j + 1, STATUS_WARNING
-        env[0] = plant_post_step(P, env[0], seed, k)
-        for i in range(3):
-            if not (math.isfinite(qpos[i]) and math.isfinite(qvel[i])):
-                return j + 1, STATUS_NONFINITE
-        if (abs(qpos[0]) > 1e7 or abs(qpos[1]) > 1e7 or abs(qvel[0]) > 100.0
-                or abs(qvel[1]) > 100.0 or abs(qvel[2]) > 10.0):
-            return j + 1, STATUS_BOUND
+        st = step_post(k, P, env, seed, qpos, qvel)
+        if st != STATUS_OK:
+            return j + 1, st
     return nsteps, STATUS_OK
 
 

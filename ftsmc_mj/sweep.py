@@ -3,13 +3,20 @@
 A sweep is the cartesian product of ``--grid KEY=SPEC`` axes (``wind.speed=0:30:7`` is 7
 values from 0 to 30; ``controller=ftsmc,dobsmc`` a list), random ``--sample KEY=lo:hi`` draws
 (``--samples N`` of them, uniform, from ``--sample-seed``) and ``--seeds a:b`` (the gust
-seeds). Each run is one ``sim.run`` of the scenario with those overrides.
+seeds). Each run is the scenario with those overrides; its row is what ``sim.run`` of it
+would give.
 
-* **Parallel by default**: a process pool with one worker per core (``--workers``);
-  ``--backend ray [--address ...]`` sends the same runs to a Ray cluster (optional extra).
+* **Batched**: inside a worker, runs with the same number of steps go together on one
+  ``mujoco.batch`` (``batch.BatchRun``, ``--batch``; auto: at most 256, and at most
+  ``BATCH_MEMORY`` bytes of recorded rows). A batched run's row is bit-identical to the same
+  run alone (``tests/test_batch.py``). ``--batch 1`` runs one ``sim.run`` per job.
+* **Parallel by default**: a process pool with one worker per core (``--workers``), each
+  batch on ``--threads`` threads (default 1: on this 2-core machine 2 processes × 1 thread
+  and 1 process × 2 threads measured the same, see ``benchmarks/bench_sweep.py``);
+  ``--backend ray [--address ...]`` sends the same batches to a Ray cluster (optional extra).
 * **Resumable**: each finished run writes ``rows/<id>.json`` atomically (the id hashes the
   run's overrides); re-running with the same ``--out`` skips those. An interrupted sweep
-  loses only the runs in flight.
+  loses only the batches in flight (at most workers × batch runs).
 * **Failures are rows too**: a bad combination (``ConfigError``) or a numerical blow-up is
   recorded with ``status`` ≠ 0 and its ``reason``; the sweep goes on.
 * **Outputs**: ``table.parquet`` (one row per run: parameters, metrics per axis, status,
@@ -124,30 +131,47 @@ def make_jobs(scenario: str, grids: list[tuple[str, list]], seeds: list[int],
     return jobs
 
 
-def run_one(job: dict) -> dict:
-    """Run one job; never raises: failures come back as a row with status and reason."""
-    from . import sim
-    from .metrics import compute
-    t0 = time.perf_counter()
+BATCH_MAX = 256
+BATCH_MEMORY = 1 << 30  # bytes of recorded rows one batch may hold (per worker)
+
+
+def _job_config(job: dict) -> cfgmod.Config:
+    return cfgmod.apply_overrides(cfgmod.scenario(job["scenario"]), job["overrides"])
+
+
+def _new_row(job: dict) -> dict[str, Any]:
     row: dict[str, Any] = {"id": run_id({"scenario": job["scenario"], **job["overrides"]}),
                            "scenario": job["scenario"]}
     for k, v in job["overrides"].items():
         row[f"param.{k}"] = v if not isinstance(v, (list, dict)) else json.dumps(v)
+    return row
+
+
+def _fill_row(row: dict, cfg: cfgmod.Config, res) -> None:
+    from .metrics import compute
+    m = compute(res)
+    row["status"] = int(res.status)
+    row["reason"] = res.message
+    row["controller"] = cfg.controller
+    for key, val in m.items():
+        if isinstance(val, list) and len(val) == 3:
+            for a, x in zip(AXES, val):
+                row[f"{key}.{a}"] = float(x)
+        elif isinstance(val, (int, float, bool)):
+            row[key] = val
+    b = res.extra.get("settling_bounds", {})
+    row["t1"], row["t2"] = b.get("t1", math.nan), b.get("t2", math.nan)
+    row["batch_size"] = int(res.extra.get("batch_size", 1))
+
+
+def run_one(job: dict) -> dict:
+    """Run one job alone; never raises: failures come back as a row with status and reason."""
+    from . import sim
+    t0 = time.perf_counter()
+    row = _new_row(job)
     try:
-        cfg = cfgmod.apply_overrides(cfgmod.scenario(job["scenario"]), job["overrides"])
-        res = sim.run(cfg)
-        m = compute(res)
-        row["status"] = int(res.status)
-        row["reason"] = res.message
-        row["controller"] = cfg.controller
-        for key, val in m.items():
-            if isinstance(val, list) and len(val) == 3:
-                for a, x in zip(AXES, val):
-                    row[f"{key}.{a}"] = float(x)
-            elif isinstance(val, (int, float, bool)):
-                row[key] = val
-        b = res.extra.get("settling_bounds", {})
-        row["t1"], row["t2"] = b.get("t1", math.nan), b.get("t2", math.nan)
+        cfg = _job_config(job)
+        _fill_row(row, cfg, sim.run(cfg))
     except ConfigError as exc:
         row["status"] = 2
         row["reason"] = str(exc)
@@ -156,6 +180,69 @@ def run_one(job: dict) -> dict:
         row["reason"] = f"{type(exc).__name__}: {exc}"
     row["wall_time"] = time.perf_counter() - t0
     return row
+
+
+def run_jobs(jobs: list[dict], nthread: int = 1) -> list[dict]:
+    """Run jobs together on one ``batch.BatchRun``; never raises. A job refused by its
+    configuration becomes a failed row; if the batch itself cannot be built, the jobs run
+    one by one. ``wall_time`` of a batched row is its share of the batch plus its metrics."""
+    if len(jobs) == 1:
+        return [run_one(jobs[0])]
+    from . import batch
+    rows, cfgs, ok = [], [], []
+    for job in jobs:
+        try:
+            cfgs.append(_job_config(job))
+            ok.append(job)
+        except ConfigError as exc:
+            row = _new_row(job)
+            row.update(status=2, reason=str(exc), wall_time=0.0)
+            rows.append(row)
+    if not cfgs:
+        return rows
+    try:
+        results = batch.run_batch(cfgs, nthread=nthread)
+    except Exception:  # e.g. a member's plant refuses its parameters: isolate it
+        return rows + [run_one(j) for j in ok]
+    for job, cfg, res in zip(ok, cfgs, results):
+        t0 = time.perf_counter()
+        row = _new_row(job)
+        try:
+            _fill_row(row, cfg, res)
+        except Exception as exc:
+            row["status"] = 4
+            row["reason"] = f"{type(exc).__name__}: {exc}"
+        row["wall_time"] = res.wall_time + time.perf_counter() - t0
+        rows.append(row)
+    return rows
+
+
+def make_batches(jobs: list[dict], size: int = 0, workers: int = 1) -> list[list[dict]]:
+    """Group jobs into batches of runs with the same steps (count and MuJoCo sub-steps).
+
+    ``size`` 0 is auto: ≤ ``BATCH_MAX``, ≤ ``BATCH_MEMORY`` of recorded rows, and small
+    enough that every worker gets a batch. Jobs whose configuration is refused go alone."""
+    from .batch import BatchRun
+    groups: dict[tuple, list[dict]] = {}
+    mem: dict[tuple, int] = {}
+    for job in jobs:
+        try:
+            cfg = _job_config(job)
+            key = (round(cfg.control_period / cfg.plant.timestep), cfg.n_steps)
+            mem[key] = BatchRun.rows_bytes(cfg)
+        except ConfigError:
+            key = ("refused", len(groups))
+            mem[key] = 0
+        groups.setdefault(key, []).append(job)
+    out = []
+    for key, grp in groups.items():
+        if size > 0:
+            b = size
+        else:
+            b = min(BATCH_MAX, max(1, BATCH_MEMORY // max(mem[key], 1)),
+                    max(1, -(-len(grp) // max(workers, 1))))
+        out.extend(grp[i:i + b] for i in range(0, len(grp), b))
+    return out
 
 
 def _write_row(rows_dir: Path, row: dict) -> None:
@@ -216,48 +303,52 @@ class _Progress:
 
 
 def execute(jobs: list[dict], out: Path, *, workers: int | None = None,
-            backend: str = "local", address: str | None = None, quiet: bool = False
-            ) -> tuple[int, int]:
+            backend: str = "local", address: str | None = None, quiet: bool = False,
+            batch: int = 0, threads: int = 1) -> tuple[int, int]:
     """Run the jobs not done yet; returns (ran now, skipped as done)."""
     rows_dir = out / "rows"
     rows_dir.mkdir(parents=True, exist_ok=True)
     done = {p.stem for p in rows_dir.glob("*.json")}
     todo = [j for j in jobs
             if run_id({"scenario": j["scenario"], **j["overrides"]}) not in done]
+    nworkers = 1 if backend == "local" and workers == 1 else (workers or os.cpu_count() or 1)
+    batches = make_batches(todo, batch, nworkers if backend == "local" else 4 * nworkers)
     prog = _Progress(len(todo), quiet)
+
+    def record(rows: list[dict]) -> None:
+        for row in rows:
+            _write_row(rows_dir, row)
+            prog.update(row)
+
     try:
         if backend == "ray":
-            _execute_ray(todo, rows_dir, address, prog)
-        elif workers == 1 or len(todo) <= 1:
-            for j in todo:
-                row = run_one(j)
-                _write_row(rows_dir, row)
-                prog.update(row)
+            _execute_ray(batches, address, threads, record)
+        elif nworkers == 1 or len(batches) <= 1:
+            for b in batches:
+                record(run_jobs(b, threads))
         else:
-            _execute_pool(todo, rows_dir, workers or os.cpu_count() or 1, prog)
+            _execute_pool(batches, nworkers, threads, record)
     finally:
         prog.close()
     return len(todo), len(jobs) - len(todo)
 
 
-def _execute_pool(todo, rows_dir, workers, prog) -> None:
+def _execute_pool(batches, workers, threads, record) -> None:
     import multiprocessing as mp
     ctx = mp.get_context("spawn")  # no fork of MuJoCo/numba state
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        pending = {pool.submit(run_one, j) for j in todo[: 4 * workers]}
-        queue = iter(todo[4 * workers:])
+        pending = {pool.submit(run_jobs, b, threads) for b in batches[: 2 * workers]}
+        queue = iter(batches[2 * workers:])
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished:
-                row = f.result()
-                _write_row(rows_dir, row)
-                prog.update(row)
+                record(f.result())
                 nxt = next(queue, None)
                 if nxt is not None:
-                    pending.add(pool.submit(run_one, nxt))
+                    pending.add(pool.submit(run_jobs, nxt, threads))
 
 
-def _execute_ray(todo, rows_dir, address, prog) -> None:
+def _execute_ray(batches, address, threads, record) -> None:
     try:
         import ray
     except ImportError:
@@ -268,14 +359,12 @@ def _execute_ray(todo, rows_dir, address, prog) -> None:
         ray.init(address=address, include_dashboard=False, log_to_driver=False)
         started = True
     try:
-        remote = ray.remote(run_one)
-        refs = [remote.remote(j) for j in todo]
+        remote = ray.remote(run_jobs)
+        refs = [remote.remote(b, threads) for b in batches]
         while refs:
             ready, refs = ray.wait(refs, num_returns=1)
             for r in ready:
-                row = ray.get(r)
-                _write_row(rows_dir, row)
-                prog.update(row)
+                record(ray.get(r))
     finally:
         if started and address is None:
             ray.shutdown()
@@ -321,6 +410,11 @@ def main(ns) -> int:
     samples = [parse_sample(s) for s in ns.sample]
     if ns.workers is not None and not 1 <= ns.workers <= 256:
         raise ConfigError("--workers", "must be in [1, 256]", ns.workers)
+    if not 0 <= ns.batch <= 100_000:
+        raise ConfigError("--batch", "must be in [0, 100000] (0: auto, 1: no batching)",
+                          ns.batch)
+    if not 1 <= ns.threads <= 256:
+        raise ConfigError("--threads", "must be in [1, 256]", ns.threads)
     if ns.backend not in ("local", "ray"):
         raise ConfigError("--backend", "must be local or ray", ns.backend)
     fixed = {}
@@ -340,7 +434,8 @@ def main(ns) -> int:
     from .output import prepare_out
     out = prepare_out(ns.out)
     ran, skipped = execute(jobs, out, workers=ns.workers, backend=ns.backend,
-                           address=ns.address, quiet=ns.quiet)
+                           address=ns.address, quiet=ns.quiet, batch=ns.batch,
+                           threads=ns.threads)
     ids = {run_id({"scenario": j["scenario"], **j["overrides"]}) for j in jobs}
     rows = [r for r in load_rows(out / "rows") if r.get("id") in ids]  # this sweep's runs only
     write_table(rows, out / "table.parquet")

@@ -1,0 +1,316 @@
+r"""Batched runs (issue 6): many independent hulls advanced together in one process, the
+controller and the plant's per-step work compiled over the batch.
+
+Two engines, both **bit-identical** to ``sim.run`` of each configuration alone (data,
+status, message, metric accumulators; ``tests/test_batch.py``):
+
+* ``"threads"`` (default): one MjData per hull, and one compiled loop (numba ``prange``)
+  over the hulls that runs, for each, the very loop a single run uses (``sim._run_chunk``:
+  reference, controller, plant forces per RK4 stage through the C callback, ``mj_step``,
+  gusts, checks). Hulls are independent, so each thread takes a hull and runs a chunk of
+  its steps with no synchronisation per step; Python sees the batch once per chunk (so
+  Ctrl-C works) and MuJoCo's state never leaves its MjData.
+* ``"mujoco.batch"``: ``mujoco.batch.Batch`` state rows, lock-step: per control step one
+  compiled pass over the hulls (``sim.step_pre``), ``Batch.step`` on ``nthread`` threads,
+  a second pass (``sim.step_post``).
+
+Why (measured on this 2-core machine, MuJoCo 4.0.1, ``benchmarks/bench_batch.py``):
+
+* at N ≥ 256 ``"threads"`` costs what a single run costs per hull-step divided by the
+  threads; ``"mujoco.batch"`` adds a Python round trip and a state-row copy per step, and
+  its bare ``Batch.step`` (7.2 µs per hull-step on 1 thread) is already slower than
+  ``mj_step`` on an MjData (6.5 µs);
+* one MjModel holding N hulls scales super-linearly (14 µs per hull-step at N = 16, 89 at
+  256, 376 at 1024): ruled out;
+* MJX and MuJoCo Warp do not run ``mjcb_*`` callbacks: the plant would have to be written a
+  second time, and on this CPU they were not faster (``../shared/notes/mujoco.md``: MJX 1.8,
+  Warp 4.1 µs per hull-step against ~3 for batched RK4).
+
+A hull that fails stops at that step with the single run's status and message, the others go
+on; hulls of different durations stop at their own ends.
+"""
+
+from __future__ import annotations
+
+import os
+import time as _time
+from collections.abc import Callable, Sequence
+
+import mujoco
+import numba
+import numpy as np
+from mujoco.batch import Batch
+from mujoco.batch import SimulationError as BatchError
+from numba import njit, prange
+
+from . import native, sim
+from .config import Config
+from .controller import B_SIZE, F_SIZE
+from .validation import ConfigError
+
+# OpenMP threads that spin after a prange pass take the cores from MuJoCo's batch threads:
+# at N = 1024 on 2 threads Batch.step went from 3.9 to 6.0 µs per hull-step. Passive waiting
+# (read when numba first starts its OpenMP pool) keeps them out of the way; a user's own
+# setting wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+# the MjModel fields Plant sets per configuration: a batch shares one model when they agree
+_MODEL_FIELDS = ("body_mass", "body_inertia", "actuator_gear", "actuator_forcelimited",
+                 "actuator_forcerange")
+
+
+def _pre_impl(k, idx, h, qpos, qvel, ctrl, udata, P, env, kinds, CP, cst, RP, rec, roff, rrows,
+              rev, last, acc, wk, status, done):
+    for j in prange(idx.shape[0]):
+        i = idx[j]
+        st = sim.step_pre(k, h[i], qpos[i], qvel[i], ctrl[i], udata[i], P[i], env[i, 0],
+                          kinds[i], CP[i], cst[i], RP[i], rec[roff[i]:roff[i] + rrows[i]],
+                          rev[i], last[i], acc[i], wk[i])
+        if st != sim.STATUS_OK:
+            status[i] = st
+            done[i] = k
+
+
+def _post_impl(k, idx, P, env, seeds, qpos, qvel, warn, status, done):
+    for j in prange(idx.shape[0]):
+        i = idx[j]
+        done[i] = k + 1
+        nw = 0
+        for w in range(warn.shape[1]):
+            nw += warn[i, w, 1]
+        if nw != 0:
+            status[i] = sim.STATUS_WARNING
+            continue
+        st = sim.step_post(k, P[i], env[i], seeds[i], qpos[i], qvel[i])
+        if st != sim.STATUS_OK:
+            status[i] = st
+
+
+def _many_impl(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seeds, kinds, CP, cst,
+               RP, h, k0, nsteps, rec, roff, rrows, rev, last, acc, done, status):
+    for j in prange(mptr.shape[0]):
+        i = np.int64(j)  # typed-List indices are signed; numba's prange index may not be
+        if nsteps[i] <= 0:
+            continue
+        d, st = sim._run_chunk(stepf, mptr[i], dptr[i], nsub, qpos[i], qvel[i], ctrl[i],
+                               udata[i], P[i], env[i], seeds[i], kinds[i], CP[i], cst[i], RP[i],
+                               h[i], k0[i], nsteps[i], rec[roff[i]:roff[i] + rrows[i]], rev[i],
+                               last[i], acc[i])
+        done[i] = k0[i] + d
+        status[i] = st
+
+
+# One compiled version each (parallel; numba.set_num_threads picks 1 or more threads): numba
+# keys its cache by the Python function, so a serial and a parallel njit of the same
+# function would load each other's machine code (seen here: "2 threads" ran on one).
+_many = njit(cache=True, nogil=True, parallel=True)(_many_impl)
+_pre = njit(cache=True, nogil=True, parallel=True)(_pre_impl)
+_post = njit(cache=True, nogil=True, parallel=True)(_post_impl)
+
+
+def _models_agree(models: Sequence[mujoco.MjModel]) -> bool:
+    m0 = models[0]
+    return all(m.opt.timestep == m0.opt.timestep and m.opt.disableflags == m0.opt.disableflags
+               and all(np.array_equal(getattr(m, f), getattr(m0, f)) for f in _MODEL_FIELDS)
+               for m in models[1:])
+
+
+ENGINES = ("threads", "mujoco.batch")
+CHUNK_HULL_STEPS = 2_000_000  # "threads": hull-steps per compiled call (~5 s; Ctrl-C between)
+
+
+class BatchRun:
+    """N closed-loop runs advanced together; ``run()`` gives the N ``Result``\\ s, each equal
+    (bit for bit: data, status, message, metric accumulators) to ``sim.run`` of the same
+    configuration alone.
+
+    Args:
+        cfgs: the configurations. They may differ in anything (controller, gains, wind,
+            current, limits, vessel, seed, duration, initial state) but the number of MuJoCo
+            steps per control period (``control_period / plant.timestep``).
+        nthread: threads (0: all cores numba sees).
+        engine: ``"threads"`` (default) or ``"mujoco.batch"`` (module docstring).
+
+    Memory: every recorded row of every run is held (``Config.record_stride`` rows of 46
+    float64 each; ``rows_bytes(cfg)`` gives one run's share) plus ~0.6 MB per hull.
+    """
+
+    def __init__(self, cfgs: Sequence[Config], nthread: int = 1,
+                 engine: str = "threads") -> None:
+        if len(cfgs) == 0:
+            raise ConfigError("batch", "needs at least one configuration", 0)
+        if isinstance(nthread, bool) or not isinstance(nthread, int) or not 0 <= nthread <= 1024:
+            raise ConfigError("nthread", "must be an integer in [0, 1024] (0: all cores)",
+                              nthread)
+        if engine not in ENGINES:
+            raise ConfigError("engine", f"must be one of {', '.join(ENGINES)}", engine)
+        self.engine = engine
+        self.cfgs = list(cfgs)
+        self.sims = sims = [sim.Simulation(c) for c in self.cfgs]
+        nsub = {s.plant.n_sub for s in sims}
+        if len(nsub) != 1:
+            raise ConfigError("control_period", "must give the same number of MuJoCo steps "
+                              "per control period in every run of a batch", sorted(nsub))
+        self.nsub = nsub.pop()
+        self.n = n = len(sims)
+        self.nthread = int(nthread) or (numba.config.NUMBA_NUM_THREADS or 1)
+        self.P = np.array([s.plant.P for s in sims])
+        self.kinds = np.array([s.controller.kind for s in sims], dtype=np.int64)
+        self.names = [s.controller.name for s in sims]
+        self.CP = np.zeros((n, max(F_SIZE, B_SIZE)))
+        for i, s in enumerate(sims):
+            self.CP[i, :len(s.controller.P)] = s.controller.P
+        self.cst = np.array([s.controller.state for s in sims])
+        self.RP = np.array([c.reference.packed() for c in self.cfgs])
+        self.h = np.array([s.h for s in sims])
+        self.seeds = np.array([s.plant.seed for s in sims], dtype=np.uint64)
+        self.env = np.zeros((n, 1))
+        self.n_steps = np.array([c.n_steps for c in self.cfgs], dtype=np.int64)
+        self.rev = np.array([c.record_stride for c in self.cfgs], dtype=np.int64)
+        self.rrows = (self.n_steps + self.rev - 1) // self.rev
+        self.roff = np.concatenate([[0], np.cumsum(self.rrows)[:-1]]).astype(np.int64)
+        self.rec = np.zeros((int(self.rrows.sum()), sim.N_COLS))
+        self.last = np.zeros((n, sim.N_COLS))
+        self.acc = np.array([s.acc for s in sims])
+        self.status = np.zeros(n, dtype=np.int64)
+        self.done = np.zeros(n, dtype=np.int64)
+        self.errors: dict[int, str] = {}
+        self.wall_time = 0.0
+        if engine == "mujoco.batch":
+            self._setup_batch()
+        else:
+            self._setup_threads()
+
+    def _setup_threads(self) -> None:
+        from numba.typed import List
+        pls = [s.plant for s in self.sims]
+        self.mptr = np.array([p.model._address for p in pls], dtype=np.int64)
+        self.dptr = np.array([p.data._address for p in pls], dtype=np.int64)
+        self.qpos, self.qvel, self.ctrl, self.udata = (
+            List([getattr(p.data, f) for p in pls]) for f in ("qpos", "qvel", "ctrl", "userdata"))
+
+    def _setup_batch(self) -> None:
+        models = [s.plant.model for s in self.sims]
+        self.shared_model = _models_agree(models)
+        self.b = b = Batch(models[0], nsim=self.n, nthread=self.nthread)
+        if not self.shared_model:
+            b.set_models(models)
+        self._models = models  # alive as long as the batch
+        self.qpos, self.qvel = b.bind("qpos"), b.bind("qvel")
+        self.ctrl, self.udata = b.bind("ctrl"), b.bind("userdata")
+        for i, s in enumerate(self.sims):
+            d = s.plant.data
+            self.qpos[i], self.qvel[i], self.ctrl[i] = d.qpos, d.qvel, d.ctrl
+            self.udata[i] = d.userdata
+        b.forward()
+        self.wk = np.zeros((self.n, sim.W_SIZE))
+
+    @staticmethod
+    def rows_bytes(cfg: Config) -> int:
+        """Bytes of recorded rows one run of ``cfg`` holds in a batch."""
+        every = cfg.record_stride
+        return (cfg.n_steps + every - 1) // every * sim.N_COLS * 8
+
+    def run(self, progress: Callable[[int, int], None] | None = None) -> list[sim.Result]:
+        """Run every hull to its duration or its failure; the ``Result`` of each, in order.
+
+        ``progress(hull-steps done, total)`` is called between compiled calls."""
+        numba.set_num_threads(min(self.nthread, numba.config.NUMBA_NUM_THREADS))
+        t0 = _time.perf_counter()
+        interrupted = False
+        try:
+            if self.engine == "mujoco.batch":
+                self._run_batch(progress)
+            else:
+                self._run_threads(progress)
+        except KeyboardInterrupt:
+            interrupted = True
+        self.wall_time = _time.perf_counter() - t0
+        return [self._result(i, interrupted) for i in range(self.n)]
+
+    def _run_threads(self, progress) -> None:
+        chunk = max(100, CHUNK_HULL_STEPS // self.n)
+        step = native.step_function()
+        total = int(self.n_steps.sum())
+        old = numba.get_parallel_chunksize()
+        numba.set_parallel_chunksize(1)  # hulls of unequal cost: hand them out one by one
+        try:
+            while True:
+                left = np.where(self.status == sim.STATUS_OK, self.n_steps - self.done, 0)
+                if not left.any():
+                    break
+                k0 = self.done.copy()
+                _many(step, self.mptr, self.dptr, self.nsub, self.qpos, self.qvel, self.ctrl,
+                     self.udata, self.P, self.env, self.seeds, self.kinds, self.CP, self.cst,
+                     self.RP, self.h, k0, np.minimum(left, chunk), self.rec, self.roff,
+                     self.rrows, self.rev, self.last, self.acc, self.done, self.status)
+                if progress is not None:
+                    progress(int(self.done.sum()), total)
+        finally:
+            numba.set_parallel_chunksize(old)
+
+    def _run_batch(self, progress) -> None:
+        pre, post = _pre, _post
+        b, warn = self.b, self.b.warning
+        idx = np.flatnonzero(self.n_steps > 0)
+        k = 0
+        while idx.size:
+            pre(k, idx, self.h, self.qpos, self.qvel, self.ctrl, self.udata, self.P,
+                self.env, self.kinds, self.CP, self.cst, self.RP, self.rec, self.roff,
+                self.rrows, self.rev, self.last, self.acc, self.wk, self.status, self.done)
+            if self.status[idx].any():
+                idx = idx[self.status[idx] == sim.STATUS_OK]
+                if not idx.size:
+                    break
+            try:
+                b.step(ids=None if idx.size == self.n else idx, nstep=self.nsub)
+            except BatchError as exc:  # MuJoCo raised (mju_error) in some hulls
+                for i in exc.ids:
+                    self.status[i] = sim.STATUS_WARNING
+                    self.done[i] = k + 1
+                    self.errors[int(i)] = b.error(int(i))
+                idx = idx[self.status[idx] == sim.STATUS_OK]
+            post(k, idx, self.P, self.env, self.seeds, self.qpos, self.qvel, warn,
+                 self.status, self.done)
+            k += 1
+            keep = (self.status[idx] == sim.STATUS_OK) & (self.n_steps[idx] > k)
+            if not keep.all():
+                idx = idx[keep]
+            if progress is not None and k % 1000 == 0:
+                progress(int(self.done.sum()), int(self.n_steps.sum()))
+
+    def _warnings(self, i: int) -> dict[str, int]:
+        if self.engine != "mujoco.batch":
+            return self.sims[i].plant.warnings()
+        w = self.b.warning
+        return {mujoco.mjtWarning(j).name: int(w[i, j, 1]) for j in range(w.shape[1])
+                if w[i, j, 1]}
+
+    def _result(self, i: int, interrupted: bool) -> sim.Result:
+        cfg = self.cfgs[i]
+        k, st = int(self.done[i]), int(self.status[i])
+        h = float(self.h[i])
+        message = ""
+        if st != sim.STATUS_OK:
+            what = sim.STATUS_TEXT[st]
+            if st == sim.STATUS_WARNING:
+                what += f" ({self.errors[i]})" if i in self.errors else f" ({self._warnings(i)})"
+            message = f"run stopped at step {k} (t = {k * h:.6g} s): {what}"
+        elif interrupted and k < self.n_steps[i]:
+            st, message = -1, f"interrupted at step {k} (t = {k * h:.6g} s)"
+        every = int(self.rev[i])
+        rows = (k + every - 1) // every
+        off = int(self.roff[i])
+        res = sim.Result(config=cfg, data=self.rec[off:off + rows], controller=self.names[i],
+                         status=st, message=message, wall_time=self.wall_time / self.n)
+        res.extra["settling_bounds"] = sim.bounds_for(cfg)
+        res.extra["acc"] = self.acc[i].copy()
+        res.extra["h"] = h
+        res.extra["batch_size"] = self.n
+        return res
+
+
+def run_batch(cfgs: Sequence[Config], nthread: int = 1,
+              engine: str = "threads") -> list[sim.Result]:
+    """``BatchRun(cfgs, nthread, engine).run()``: ``sim.run`` of each, batched."""
+    return BatchRun(cfgs, nthread, engine).run()
