@@ -53,20 +53,20 @@ def main() -> None:
     layouts = [("1 worker,  single runs", 1, 1, 1), ("2 workers, single runs", 2, 1, 1),
                ("1 worker,  batched, 1 thread", 1, 0, 1),
                ("2 workers, batched, 1 thread", 2, 0, 1),
-               ("1 worker,  batched, 2 threads", 1, 0, 2)]
+               ("1 worker,  batched, 2 threads (default)", 1, 0, 2)]
     timed(4, 2, 0, 1)  # warm the numba cache
     print(f"{n} runs of {DURATION:.0f} s (paper-4.2), {steps:.3g} hull-steps per layout")
     res = {}
     for name, w, b, t in layouts:
         wall, failed = timed(n, w, b, t)
         res[name] = wall
-        print(f"{name:32s} {wall:7.1f} s  {wall / steps * 1e6:5.2f} µs per hull-step  "
+        print(f"{name:40s} {wall:7.1f} s  {wall / steps * 1e6:5.2f} µs per hull-step  "
               f"{n / wall:5.2f} runs/s  failed {failed}")
     print(f"scaling 1 → 2 workers: single runs {res[layouts[0][0]] / res[layouts[1][0]]:.2f}×,"
           f" batched {res[layouts[2][0]] / res[layouts[3][0]]:.2f}×")
     if ns.full:
-        wall, failed = timed(1000, 2, 0, 1)
-        print(f"1000 runs of 60 s, default layout (2 workers, batched, 1 thread): {wall:.0f} s "
+        wall, failed = timed(1000, 1, 0, 0)
+        print(f"1000 runs of 60 s, default layout (1 worker, batched on every core): {wall:.0f} s "
               f"= {wall / 60:.1f} min (target < 3 min), failed {failed}")
 
 

@@ -135,13 +135,14 @@ def parser() -> argparse.ArgumentParser:
                     help="a field fixed for every run, e.g. duration=30")
     sw.add_argument("--out", type=Path, default=Path("runs/sweep"), help="output folder")
     sw.add_argument("--workers", type=int, default=None,
-                    help="worker processes (default: one per core)")
+                    help="worker processes (default 1: one process whose batches use every "
+                         "core; measured fastest, benchmarks/bench_sweep.py)")
     sw.add_argument("--batch", type=int, default=0,
                     help="runs advanced together on one mujoco.batch per worker (0: auto, by "
                          "memory, ≤ 256; 1: one run at a time)")
-    sw.add_argument("--threads", type=int, default=1,
-                    help="threads per worker for a batch (default 1; workers × threads should "
-                         "not exceed the cores)")
+    sw.add_argument("--threads", type=int, default=0,
+                    help="threads per batch (0: auto, the cores divided among the workers; "
+                         "1 per Ray task)")
     sw.add_argument("--backend", default="local", help="local (default) or ray")
     sw.add_argument("--address", default=None, help="Ray cluster address (default: local)")
     sw.add_argument("--no-plots", action="store_true", help="do not write plots/*.png")

@@ -91,30 +91,32 @@ def compute(result) -> dict:
                  "complete": bool(result.complete)}
     if n == 0:
         return out
-    S1 = result.S1
-    Dt = result.D_hat - result.D_true
+    acc = result.extra.get("acc")
+    every_step = acc is not None and result.complete
     late = t >= 0.5 * cfg.duration
     if not late.any():
         late = np.ones(n, bool)
     out["settling_tol"] = list(SETTLE_TOL)
-    out["settling_time"] = settling_times(t, S1)
-    out["rms_error_after_transient"] = np.sqrt(np.mean(S1[late] ** 2, axis=0)).tolist()
-    out["max_error_after_transient"] = np.abs(S1[late]).max(axis=0).tolist()
-    out["rms_D_tilde_after_transient"] = np.sqrt(np.mean(Dt[late] ** 2, axis=0)).tolist()
-    out["rms_D_tilde"] = np.sqrt(np.mean(Dt**2, axis=0)).tolist()
-    ch = chatter(t[late], result.tau[late])
-    out["chatter_tv_rate"] = ch["tv_rate"]
-    out["chatter_hf_share"] = ch["hf_share"]
-    out["chatter_f_cut_hz"] = F_CHATTER
-    out["saturated_fraction"] = np.mean(result.tau != result.tau_cmd, axis=0).tolist()
-    out["max_abs_S2_after_transient"] = np.abs(result.S2[late]).max(axis=0).tolist()
-    out["settling_bounds"] = result.extra.get("settling_bounds", {})
-    acc = result.extra.get("acc")
-    if acc is not None and result.complete:
+    if every_step:
         out.update(from_accumulators(acc, result.extra["h"]))
         out["metrics_on"] = "every control step"
-    else:
+    else:  # a partial run: what the recorded rows give
+        S1 = result.S1
+        Dt = result.D_hat - result.D_true
+        out["settling_time"] = settling_times(t, S1)
+        out["rms_error_after_transient"] = np.sqrt(np.mean(S1[late] ** 2, axis=0)).tolist()
+        out["max_error_after_transient"] = np.abs(S1[late]).max(axis=0).tolist()
+        out["rms_D_tilde_after_transient"] = np.sqrt(np.mean(Dt[late] ** 2, axis=0)).tolist()
+        out["rms_D_tilde"] = np.sqrt(np.mean(Dt**2, axis=0)).tolist()
+        out["saturated_fraction"] = np.mean(result.tau != result.tau_cmd, axis=0).tolist()
+        out["max_abs_S2_after_transient"] = np.abs(result.S2[late]).max(axis=0).tolist()
         out["metrics_on"] = "recorded rows"
+    ch = chatter(t[late], result.tau[late])
+    if not every_step:
+        out["chatter_tv_rate"] = ch["tv_rate"]
+    out["chatter_hf_share"] = ch["hf_share"]
+    out["chatter_f_cut_hz"] = F_CHATTER
+    out["settling_bounds"] = result.extra.get("settling_bounds", {})
     if result.controller == "ftsmc":
         sw = switching_part(result)
         rms_tau = np.sqrt(np.mean(result.tau_cmd[late] ** 2, axis=0))

@@ -10,10 +10,12 @@ would give.
   ``mujoco.batch`` (``batch.BatchRun``, ``--batch``; auto: at most 256, and at most
   ``BATCH_MEMORY`` bytes of recorded rows). A batched run's row is bit-identical to the same
   run alone (``tests/test_batch.py``). ``--batch 1`` runs one ``sim.run`` per job.
-* **Parallel by default**: a process pool with one worker per core (``--workers``), each
-  batch on ``--threads`` threads (default 1: on this 2-core machine 2 processes × 1 thread
-  and 1 process × 2 threads measured the same, see ``benchmarks/bench_sweep.py``);
-  ``--backend ray [--address ...]`` sends the same batches to a Ray cluster (optional extra).
+* **Parallel by default**: one process whose batches run on every core (``--threads``);
+  ``--workers W`` starts W processes sharing the cores. On this 2-core machine 1 process ×
+  2 threads measured 5.2 µs per hull-step, 2 processes × 1 thread 6.0, 2 processes of
+  unbatched runs 6.3 (``benchmarks/bench_sweep.py``).
+  ``--backend ray [--address ...]`` sends the same batches to a Ray cluster (optional extra),
+  one thread per task unless ``--threads`` says otherwise.
 * **Resumable**: each finished run writes ``rows/<id>.json`` atomically (the id hashes the
   run's overrides); re-running with the same ``--out`` skips those. An interrupted sweep
   loses only the batches in flight (at most workers × batch runs).
@@ -304,32 +306,43 @@ class _Progress:
 
 def execute(jobs: list[dict], out: Path, *, workers: int | None = None,
             backend: str = "local", address: str | None = None, quiet: bool = False,
-            batch: int = 0, threads: int = 1) -> tuple[int, int]:
-    """Run the jobs not done yet; returns (ran now, skipped as done)."""
+            batch: int = 0, threads: int = 0) -> tuple[int, int]:
+    """Run the jobs not done yet; returns (ran now, skipped as done).
+
+    ``workers`` processes (default 1), ``threads`` per batch (0: the cores divided among the
+    workers; 1 on Ray), ``batch`` runs per batch (0: auto, ``make_batches``)."""
     rows_dir = out / "rows"
     rows_dir.mkdir(parents=True, exist_ok=True)
     done = {p.stem for p in rows_dir.glob("*.json")}
     todo = [j for j in jobs
             if run_id({"scenario": j["scenario"], **j["overrides"]}) not in done]
-    nworkers = 1 if backend == "local" and workers == 1 else (workers or os.cpu_count() or 1)
-    batches = make_batches(todo, batch, nworkers if backend == "local" else 4 * nworkers)
     prog = _Progress(len(todo), quiet)
+    interrupted = []
 
     def record(rows: list[dict]) -> None:
         for row in rows:
+            if row.get("status") == -1:  # cut short by Ctrl-C: not done, runs again on resume
+                interrupted.append(row["id"])
+                continue
             _write_row(rows_dir, row)
             prog.update(row)
 
     try:
         if backend == "ray":
-            _execute_ray(batches, address, threads, record)
-        elif nworkers == 1 or len(batches) <= 1:
-            for b in batches:
-                record(run_jobs(b, threads))
+            _execute_ray(todo, batch, address, threads or 1, record)
         else:
-            _execute_pool(batches, nworkers, threads, record)
+            nworkers = workers or 1
+            nthreads = threads or max(1, (os.cpu_count() or 1) // nworkers)
+            batches = make_batches(todo, batch, nworkers)
+            if nworkers == 1 or len(batches) <= 1:
+                for b in batches:
+                    record(run_jobs(b, nthreads))
+            else:
+                _execute_pool(batches, nworkers, nthreads, record)
     finally:
         prog.close()
+    if interrupted:
+        raise KeyboardInterrupt(f"{len(interrupted)} runs interrupted")
     return len(todo), len(jobs) - len(todo)
 
 
@@ -348,7 +361,7 @@ def _execute_pool(batches, workers, threads, record) -> None:
                     pending.add(pool.submit(run_jobs, nxt, threads))
 
 
-def _execute_ray(batches, address, threads, record) -> None:
+def _execute_ray(todo, batch, address, threads, record) -> None:
     try:
         import ray
     except ImportError:
@@ -359,7 +372,9 @@ def _execute_ray(batches, address, threads, record) -> None:
         ray.init(address=address, include_dashboard=False, log_to_driver=False)
         started = True
     try:
-        remote = ray.remote(run_jobs)
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        batches = make_batches(todo, batch, max(1, cpus // threads))
+        remote = ray.remote(num_cpus=threads)(run_jobs)
         refs = [remote.remote(b, threads) for b in batches]
         while refs:
             ready, refs = ray.wait(refs, num_returns=1)
@@ -413,8 +428,8 @@ def main(ns) -> int:
     if not 0 <= ns.batch <= 100_000:
         raise ConfigError("--batch", "must be in [0, 100000] (0: auto, 1: no batching)",
                           ns.batch)
-    if not 1 <= ns.threads <= 256:
-        raise ConfigError("--threads", "must be in [1, 256]", ns.threads)
+    if not 0 <= ns.threads <= 256:
+        raise ConfigError("--threads", "must be in [0, 256] (0: auto)", ns.threads)
     if ns.backend not in ("local", "ray"):
         raise ConfigError("--backend", "must be local or ray", ns.backend)
     fixed = {}

@@ -89,7 +89,7 @@ def test_ray_backend_gives_the_same_table(tmp_path):
     assert a.keys() == b.keys() and len(a) == 4
     for k in a:
         for col in a[k]:
-            if col != "wall_time":
+            if col not in ("wall_time", "batch_size"):  # layout, not results
                 va, vb = a[k][col], b[k][col]
                 assert va == vb or (isinstance(va, float) and np.isnan(va) and np.isnan(vb)), col
 
@@ -109,3 +109,49 @@ def test_bad_grid_values_refused_before_running(grid, needle, tmp_path, capsys):
     assert cli.main(["sweep", "--grid", grid, "--out", str(out), "--quiet"]) == 2
     assert needle in capsys.readouterr().err
     assert not out.exists()
+
+
+def _results(rows_dir) -> dict:
+    """Rows by id without the layout columns (wall time, batch size)."""
+    return {r["id"]: {k: v for k, v in r.items() if k not in ("wall_time", "batch_size")}
+            for r in sweep.load_rows(rows_dir)}
+
+
+def test_batched_sweep_rows_equal_one_run_at_a_time(tmp_path):
+    """The same 6 runs (a failure among them) batched on 2 threads and run one by one with
+    sim.run: the same rows, every metric bit for bit (JSON floats are exact reprs)."""
+    jobs = sweep.make_jobs("paper-4.1", [("gains.K", [1.0, 2500.0])], [0, 1, 2],
+                           fixed={"duration": 0.3})
+    sweep.execute(jobs, tmp_path / "b", workers=1, threads=2, quiet=True)
+    sweep.execute(jobs, tmp_path / "s", workers=1, batch=1, quiet=True)
+    a, b = _results(tmp_path / "b" / "rows"), _results(tmp_path / "s" / "rows")
+    assert len(a) == 6 and a == b
+    assert sum(r["status"] != 0 for r in a.values()) == 3
+    sizes = {r["batch_size"] for r in sweep.load_rows(tmp_path / "b" / "rows")}
+    assert sizes == {6}
+
+
+def test_interrupted_sweep_keeps_finished_batches_and_resumes(tmp_path, monkeypatch):
+    """Ctrl-C during the second batch: the first batch's rows are kept, the cut-short runs
+    are not recorded as done, and a re-run finishes with the table of an uninterrupted one."""
+    from ftsmc_mj import batch
+    jobs = sweep.make_jobs("calm", [], list(range(6)), fixed={"duration": 0.2})
+    calls = {"n": 0}
+    real = batch._many
+
+    def flaky(*args):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(*args)
+
+    monkeypatch.setattr(batch, "_many", flaky)
+    out = tmp_path / "sw"
+    with pytest.raises(KeyboardInterrupt):
+        sweep.execute(jobs, out, workers=1, batch=3, threads=1, quiet=True)
+    assert len(sweep.load_rows(out / "rows")) == 3
+    monkeypatch.setattr(batch, "_many", real)
+    ran, skipped = sweep.execute(jobs, out, workers=1, batch=3, threads=1, quiet=True)
+    assert (ran, skipped) == (3, 3)
+    sweep.execute(jobs, tmp_path / "ref", workers=1, batch=3, threads=1, quiet=True)
+    assert _results(out / "rows") == _results(tmp_path / "ref" / "rows")
