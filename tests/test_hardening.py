@@ -134,3 +134,21 @@ def test_numba_cache_is_keyed_by_every_source_file(tmp_path):
         assert _cache.sources_hash() != h0
     finally:
         _cache.PACKAGE_DIR = old
+
+
+def test_memory_flat_over_a_long_run():
+    """A 400 s stretch of paper-4.2 (wind, gusts, current) in 40 chunks: resident memory after
+    the first quarter varies by < 4 MB (no per-step leak; the full-lap soak of
+    benchmarks/soak_lap.py measured 0.0 MB over 2513 s)."""
+    import psutil
+
+    from ftsmc_mj import config, sim
+
+    s = sim.Simulation(config.scenario("paper-4.2", duration=400.0))
+    proc = psutil.Process()
+    rss = []
+    for _ in range(40):
+        s.advance(10_000)
+        rss.append(proc.memory_info().rss / 2**20)
+    late = rss[10:]
+    assert max(late) - min(late) < 4.0, rss

@@ -182,3 +182,47 @@ def test_speed_200_with_a_browser_attached(page, vw):
           f"(h = {vw.control_period * 1e3:g} ms)")
     assert rate >= 0.5 * 200.0
     vw.set_speed(20.0)
+
+
+def test_short_soak_pages_come_and_go(browser):
+    """A 40 s version of benchmarks/soak_viewer.py (whose 600 s figures are in issue 7): at
+    200×, 1–2 pages connect, stay 1–3 s and close, over and over. No error is logged, the
+    viewer keeps no error, resident memory after the first quarter grows by < 40 MB, and
+    the simulation keeps its speed (median ≥ 150×; the 600 s soak measured 190×)."""
+    import logging
+    import random
+
+    import psutil
+
+    records: list[str] = []
+
+    class Count(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            records.append(self.format(record))
+
+    h = Count(logging.ERROR)
+    logging.getLogger().addHandler(h)
+    v = viewer.Viewer(config.scenario("paper-4.2"), port=0, speed=200.0)
+    v.start()
+    proc = psutil.Process()
+    rss, speeds, cycles = [], [], 0
+    rng = random.Random(1)
+    t_end = time.monotonic() + 40.0
+    try:
+        while time.monotonic() < t_end:
+            pages = [open_page(browser, v) for _ in range(rng.choice((1, 2)))]
+            time.sleep(rng.uniform(1.0, 3.0))
+            for pg in pages:
+                pg.close()
+            cycles += 1
+            rss.append(proc.memory_info().rss / 2**20)
+            speeds.append(v.achieved_speed)
+        err = v.error
+    finally:
+        v.stop()
+        logging.getLogger().removeHandler(h)
+    assert cycles >= 5
+    assert records == [] and err is None
+    late = rss[len(rss) // 4:]
+    assert max(late) - min(late) < 40.0, rss
+    assert sorted(speeds)[len(speeds) // 2] >= 150.0, speeds
