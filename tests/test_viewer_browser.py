@@ -205,12 +205,13 @@ def test_short_soak_pages_come_and_go(browser):
     v = viewer.Viewer(config.scenario("paper-4.2"), port=0, speed=200.0)
     v.start()
     proc = psutil.Process()
-    rss, speeds, cycles = [], [], 0
+    rss, speeds, cycles, opened = [], [], 0, 0
     rng = random.Random(1)
     t_end = time.monotonic() + 40.0
     try:
         while time.monotonic() < t_end:
             pages = [open_page(browser, v) for _ in range(rng.choice((1, 2)))]
+            opened += len(pages)
             time.sleep(rng.uniform(1.0, 3.0))
             for pg in pages:
                 pg.close()
@@ -221,7 +222,7 @@ def test_short_soak_pages_come_and_go(browser):
     finally:
         v.stop()
         logging.getLogger().removeHandler(h)
-    assert cycles >= 5
+    assert cycles >= 3 and opened >= 4  # a page takes 2–6 s to connect with software WebGL
     assert records == [] and err is None
     late = rss[len(rss) // 4:]
     assert max(late) - min(late) < 40.0, rss
