@@ -283,3 +283,32 @@ def test_command_line_rejects_bad_values(capsys):
     assert viewer.main(["--speed", "0", "--port", "0"]) == 2
     assert "speed" in capsys.readouterr().err
     assert viewer.main(["--set", "wind.speed=-3", "--port", "0"]) == 2
+
+
+def test_gui_has_no_way_to_name_a_file():
+    """Nothing in the page can read or write a file: the GUI is made only of buttons,
+    checkboxes, dropdowns, numbers, sliders, vectors, text display and charts (no text
+    field, no upload button), and the only file the viewer writes is the --rrd path given on
+    its command line (RerunRecorder.save)."""
+    import ast
+
+    tree = ast.parse((ROOT / "ftsmc_mj" / "viewer.py").read_text())
+    adds, opens = set(), []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and node.attr.startswith("add_"):
+            owner = node.value
+            if (isinstance(owner, ast.Attribute) and owner.attr == "gui") or \
+                    (isinstance(owner, ast.Name) and owner.id == "gui"):
+                adds.add(node.attr)
+        if isinstance(node, ast.Call) and isinstance(node.func, (ast.Name, ast.Attribute)):
+            f = node.func
+            name = f.id if isinstance(f, ast.Name) else f.attr
+            on_os = isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and \
+                f.value.id in ("os", "shutil")
+            if name in ("open", "write_text", "write_bytes", "unlink", "rmtree", "save",
+                        "read_text", "read_bytes") or on_os:
+                opens.append(name)
+    allowed = {"add_button", "add_checkbox", "add_dropdown", "add_folder", "add_markdown",
+               "add_number", "add_slider", "add_uplot", "add_vector3"}
+    assert adds and adds <= allowed, adds - allowed
+    assert opens == ["save"], opens
