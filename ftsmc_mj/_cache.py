@@ -70,4 +70,25 @@ def install_numba_locator() -> Path | None:
             return super().from_function(py_func, py_file)
 
     impl._locator_classes.insert(0, _Locator)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        os.utime(path)  # "in use": pruning goes by this time
+    except OSError:
+        pass
+    _prune(path)
     return path
+
+
+def _prune(current: Path, keep: int = 8, min_age_s: float = 86400.0) -> None:
+    """Remove kernel caches of older source versions: all but the ``keep`` newest, and only
+    those untouched for a day (another checkout may be using one right now)."""
+    import shutil
+    import time
+    try:
+        dirs = sorted((p for p in current.parent.glob("numba-*") if p != current),
+                      key=lambda p: p.stat().st_mtime, reverse=True)
+        for p in dirs[keep:]:
+            if time.time() - p.stat().st_mtime > min_age_s:
+                shutil.rmtree(p, ignore_errors=True)
+    except OSError:
+        pass

@@ -152,3 +152,26 @@ def test_memory_flat_over_a_long_run():
         rss.append(proc.memory_info().rss / 2**20)
     late = rss[10:]
     assert max(late) - min(late) < 4.0, rss
+
+
+def test_old_kernel_caches_are_pruned_but_recent_ones_kept(tmp_path, monkeypatch):
+    """Of 12 caches of other source versions, the 8 newest stay; of the 4 older, only those
+    untouched for over a day go (another checkout may be using a recent one)."""
+    import os
+
+    from ftsmc_mj import _cache
+
+    cur = tmp_path / "numba-current"
+    cur.mkdir()
+    now = 1_900_000_000.0
+    for i in range(12):
+        p = tmp_path / f"numba-{i:02d}"
+        p.mkdir()
+        age = i * 3600.0 if i < 10 else 3 * 86400.0  # 10, 11 are days old
+        os.utime(p, (now - age, now - age))
+    import time
+    monkeypatch.setattr(time, "time", lambda: now)
+    _cache._prune(cur)
+    left = sorted(p.name for p in tmp_path.glob("numba-*"))
+    assert "numba-current" in left
+    assert [f"numba-{i:02d}" for i in range(10)] == [n for n in left if n != "numba-current"]
