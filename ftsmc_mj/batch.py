@@ -116,7 +116,8 @@ def _models_agree(models: Sequence[mujoco.MjModel]) -> bool:
 
 
 ENGINES = ("threads", "mujoco.batch")
-CHUNK_HULL_STEPS = 2_000_000  # "threads": hull-steps per compiled call (~5 s; Ctrl-C between)
+CHUNK_HULL_STEPS = 1_000_000  # "threads": hull-steps per compiled call (~5 s on 2 threads;
+#                               Ctrl-C and progress between calls)
 
 
 class BatchRun:

@@ -35,6 +35,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
@@ -184,7 +185,8 @@ def run_one(job: dict) -> dict:
     return row
 
 
-def run_jobs(jobs: list[dict], nthread: int = 1) -> list[dict]:
+def run_jobs(jobs: list[dict], nthread: int = 1,
+             progress: Callable[[int, int], None] | None = None) -> list[dict]:
     """Run jobs together on one ``batch.BatchRun``; never raises. A job refused by its
     configuration becomes a failed row; if the batch itself cannot be built, the jobs run
     one by one. ``wall_time`` of a batched row is its share of the batch plus its metrics."""
@@ -203,7 +205,7 @@ def run_jobs(jobs: list[dict], nthread: int = 1) -> list[dict]:
     if not cfgs:
         return rows
     try:
-        results = batch.run_batch(cfgs, nthread=nthread)
+        results = batch.BatchRun(cfgs, nthread=nthread).run(progress)
     except Exception:  # e.g. a member's plant refuses its parameters: isolate it
         return rows + [run_one(j) for j in ok]
     for job, cfg, res in zip(ok, cfgs, results):
@@ -292,12 +294,21 @@ class _Progress:
     def update(self, row: dict) -> None:
         self.done += 1
         self.failed += row.get("status", 0) != 0
+        self.show()
+
+    def show(self, running: str = "") -> None:
         if self.quiet:
             return
         el = time.perf_counter() - self.t0
         sys.stderr.write(f"\rruns {self.done}/{self.total} done, {self.failed} failed, "
-                         f"{self.done / max(el, 1e-9):.1f} runs/s, {el:.0f} s ")
+                         f"{self.done / max(el, 1e-9):.1f} runs/s, {el:.0f} s {running}   ")
         sys.stderr.flush()
+
+    def batch(self, size: int) -> Callable[[int, int], None]:
+        """A ``BatchRun`` progress callback: how far the running batch has got."""
+        def cb(done: int, total: int) -> None:
+            self.show(f"(batch of {size}: {100 * done / max(total, 1):.0f} %)")
+        return cb
 
     def close(self) -> None:
         if not self.quiet and self.done:
@@ -336,7 +347,7 @@ def execute(jobs: list[dict], out: Path, *, workers: int | None = None,
             batches = make_batches(todo, batch, nworkers)
             if nworkers == 1 or len(batches) <= 1:
                 for b in batches:
-                    record(run_jobs(b, nthreads))
+                    record(run_jobs(b, nthreads, prog.batch(len(b))))
             else:
                 _execute_pool(batches, nworkers, nthreads, record)
     finally:
