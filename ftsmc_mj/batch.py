@@ -32,7 +32,10 @@ on; hulls of different durations stop at their own ends.
 
 from __future__ import annotations
 
+import numbers
 import os
+import signal
+import threading
 import time as _time
 from collections.abc import Callable, Sequence
 
@@ -140,7 +143,8 @@ class BatchRun:
                  engine: str = "threads") -> None:
         if len(cfgs) == 0:
             raise ConfigError("batch", "needs at least one configuration", 0)
-        if isinstance(nthread, bool) or not isinstance(nthread, int) or not 0 <= nthread <= 1024:
+        if isinstance(nthread, bool) or not isinstance(nthread, numbers.Integral) or \
+                not 0 <= nthread <= 1024:
             raise ConfigError("nthread", "must be an integer in [0, 1024] (0: all cores)",
                               nthread)
         if engine not in ENGINES:
@@ -177,6 +181,7 @@ class BatchRun:
         self.done = np.zeros(n, dtype=np.int64)
         self.errors: dict[int, str] = {}
         self.wall_time = 0.0
+        self._ran = False
         if engine == "mujoco.batch":
             self._setup_batch()
         else:
@@ -215,7 +220,15 @@ class BatchRun:
     def run(self, progress: Callable[[int, int], None] | None = None) -> list[sim.Result]:
         """Run every hull to its duration or its failure; the ``Result`` of each, in order.
 
-        ``progress(hull-steps done, total)`` is called between compiled calls."""
+        Once per ``BatchRun``. ``progress(hull-steps done, total)`` is called between
+        compiled calls (a failed hull counts as done). Ctrl-C stops the batch: the results
+        then hold what was simulated, with status −1 for the hulls cut short. Each
+        ``Result.data`` is a view of the batch's one row buffer (``.copy()`` one to keep it
+        without the others)."""
+        if self._ran:
+            raise RuntimeError("a BatchRun runs once; make a new one to run again")
+        self._ran = True
+        threads_before = numba.get_num_threads()
         numba.set_num_threads(min(self.nthread, numba.config.NUMBA_NUM_THREADS))
         t0 = _time.perf_counter()
         interrupted = False
@@ -226,6 +239,8 @@ class BatchRun:
                 self._run_threads(progress)
         except KeyboardInterrupt:
             interrupted = True
+        finally:
+            numba.set_num_threads(threads_before)
         self.wall_time = _time.perf_counter() - t0
         return [self._result(i, interrupted) for i in range(self.n)]
 
@@ -246,7 +261,7 @@ class BatchRun:
                      self.RP, self.h, k0, np.minimum(left, chunk), self.rec, self.roff,
                      self.rrows, self.rev, self.last, self.acc, self.done, self.status)
                 if progress is not None:
-                    progress(int(self.done.sum()), total)
+                    progress(self._progress_steps(), total)
         finally:
             numba.set_parallel_chunksize(old)
 
@@ -255,7 +270,22 @@ class BatchRun:
         b, warn = self.b, self.b.warning
         idx = np.flatnonzero(self.n_steps > 0)
         k = 0
-        while idx.size:
+        # Ctrl-C between the passes of one step would leave the accumulators a step ahead of
+        # the rows: take it at the next step boundary instead.
+        stop = []
+        old = None
+        if threading.current_thread() is threading.main_thread():
+            old = signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+        try:
+            self._lockstep(pre, post, b, warn, idx, k, stop, progress)
+        finally:
+            if old is not None:
+                signal.signal(signal.SIGINT, old)
+        if stop:
+            raise KeyboardInterrupt
+
+    def _lockstep(self, pre, post, b, warn, idx, k, stop, progress) -> None:
+        while idx.size and not stop:
             pre(k, idx, self.h, self.qpos, self.qvel, self.ctrl, self.udata, self.P,
                 self.env, self.kinds, self.CP, self.cst, self.RP, self.rec, self.roff,
                 self.rrows, self.rev, self.last, self.acc, self.wk, self.status, self.done)
@@ -278,7 +308,11 @@ class BatchRun:
             if not keep.all():
                 idx = idx[keep]
             if progress is not None and k % 1000 == 0:
-                progress(int(self.done.sum()), int(self.n_steps.sum()))
+                progress(self._progress_steps(), int(self.n_steps.sum()))
+
+    def _progress_steps(self) -> int:
+        """Hull-steps done, a stopped hull counting all of its steps."""
+        return int(np.where(self.status == sim.STATUS_OK, self.done, self.n_steps).sum())
 
     def _warnings(self, i: int) -> dict[str, int]:
         if self.engine != "mujoco.batch":

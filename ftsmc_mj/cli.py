@@ -138,8 +138,9 @@ def parser() -> argparse.ArgumentParser:
                     help="worker processes (default 1: one process whose batches use every "
                          "core; measured fastest, benchmarks/bench_sweep.py)")
     sw.add_argument("--batch", type=int, default=0,
-                    help="runs advanced together on one mujoco.batch per worker (0: auto, by "
-                         "memory, ≤ 256; 1: one run at a time)")
+                    help="at most this many runs advanced together in a worker, on its "
+                         "threads (0: auto, ≤ 256; always ≤ 1 GB of recorded rows; 1: one "
+                         "run at a time, on one core: add --workers N for N cores)")
     sw.add_argument("--threads", type=int, default=0,
                     help="threads per batch (0: auto, the cores divided among the workers; "
                          "1 per Ray task)")

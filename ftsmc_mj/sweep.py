@@ -6,10 +6,12 @@ values from 0 to 30; ``controller=ftsmc,dobsmc`` a list), random ``--sample KEY=
 seeds). Each run is the scenario with those overrides; its row is what ``sim.run`` of it
 would give.
 
-* **Batched**: inside a worker, runs with the same number of steps go together on one
-  ``mujoco.batch`` (``batch.BatchRun``, ``--batch``; auto: at most 256, and at most
-  ``BATCH_MEMORY`` bytes of recorded rows). A batched run's row is bit-identical to the same
-  run alone (``tests/test_batch.py``). ``--batch 1`` runs one ``sim.run`` per job.
+* **Batched**: inside a worker, runs go together on one ``batch.BatchRun`` (the compiled
+  ``threads`` engine: one MjData per hull, numba threads over the hulls). ``--batch N`` caps
+  a batch at N runs (auto: at most 256), and a batch never holds more than ``BATCH_MEMORY``
+  bytes of recorded rows. A batched run's row is bit-identical to the same run alone
+  (``tests/test_batch.py``). ``--batch 1`` runs one ``sim.run`` per job, on one core per
+  worker: add ``--workers N`` to use N cores then.
 * **Parallel by default**: one process whose batches run on every core (``--threads``);
   ``--workers W`` starts W processes sharing the cores. On this 2-core machine 1 process ×
   2 threads measured 5.2 µs per hull-step, 2 processes × 1 thread 6.0, 2 processes of
@@ -222,31 +224,39 @@ def run_jobs(jobs: list[dict], nthread: int = 1,
 
 
 def make_batches(jobs: list[dict], size: int = 0, workers: int = 1) -> list[list[dict]]:
-    """Group jobs into batches of runs with the same steps (count and MuJoCo sub-steps).
+    """Group jobs into batches of runs with the same MuJoCo sub-steps per control period.
 
-    ``size`` 0 is auto: ≤ ``BATCH_MAX``, ≤ ``BATCH_MEMORY`` of recorded rows, and small
-    enough that every worker gets a batch. Jobs whose configuration is refused go alone."""
+    Within a group, jobs are ordered by their number of steps (runs of other durations share
+    a batch; each stops at its own end). A batch holds at most ``size`` runs (0: auto, at
+    most ``BATCH_MAX`` and few enough that every worker gets a batch) and, always, at most
+    ``BATCH_MEMORY`` bytes of recorded rows (a single run may exceed it alone). Jobs whose
+    configuration is refused go alone (they become failed rows)."""
     from .batch import BatchRun
-    groups: dict[tuple, list[dict]] = {}
-    mem: dict[tuple, int] = {}
+    groups: dict[Any, list[tuple[int, int, dict]]] = {}
+    alone = []
     for job in jobs:
         try:
             cfg = _job_config(job)
-            key = (round(cfg.control_period / cfg.plant.timestep), cfg.n_steps)
-            mem[key] = BatchRun.rows_bytes(cfg)
         except ConfigError:
-            key = ("refused", len(groups))
-            mem[key] = 0
-        groups.setdefault(key, []).append(job)
+            alone.append([job])
+            continue
+        nsub = round(cfg.control_period / cfg.plant.timestep)
+        groups.setdefault(nsub, []).append((cfg.n_steps, BatchRun.rows_bytes(cfg), job))
     out = []
-    for key, grp in groups.items():
-        if size > 0:
-            b = size
-        else:
-            b = min(BATCH_MAX, max(1, BATCH_MEMORY // max(mem[key], 1)),
-                    max(1, -(-len(grp) // max(workers, 1))))
-        out.extend(grp[i:i + b] for i in range(0, len(grp), b))
-    return out
+    for grp in groups.values():
+        grp.sort(key=lambda x: x[0])
+        cap = size if size > 0 else min(BATCH_MAX, max(1, -(-len(grp) // max(workers, 1))))
+        cur: list[dict] = []
+        mem = 0
+        for _, nb, job in grp:
+            if cur and (len(cur) >= cap or mem + nb > BATCH_MEMORY):
+                out.append(cur)
+                cur, mem = [], 0
+            cur.append(job)
+            mem += nb
+        if cur:
+            out.append(cur)
+    return out + alone
 
 
 def _write_row(rows_dir: Path, row: dict) -> None:
@@ -344,10 +354,14 @@ def execute(jobs: list[dict], out: Path, *, workers: int | None = None,
         else:
             nworkers = workers or 1
             nthreads = threads or max(1, (os.cpu_count() or 1) // nworkers)
+            if not quiet and len(todo) > 1000:
+                sys.stderr.write(f"grouping {len(todo)} runs into batches …\n")
             batches = make_batches(todo, batch, nworkers)
             if nworkers == 1 or len(batches) <= 1:
                 for b in batches:
                     record(run_jobs(b, nthreads, prog.batch(len(b))))
+                    if interrupted:  # Ctrl-C: stop now, keep what finished
+                        break
             else:
                 _execute_pool(batches, nworkers, nthreads, record)
     finally:
@@ -384,6 +398,9 @@ def _execute_ray(todo, batch, address, threads, record) -> None:
         started = True
     try:
         cpus = int(ray.cluster_resources().get("CPU", 1))
+        per_node = [int(n.get("Resources", {}).get("CPU", 0)) for n in ray.nodes()
+                    if n.get("Alive")]
+        threads = max(1, min(threads, max(per_node, default=1)))  # else never schedulable
         batches = make_batches(todo, batch, max(1, cpus // threads))
         remote = ray.remote(num_cpus=threads)(run_jobs)
         refs = [remote.remote(b, threads) for b in batches]

@@ -72,3 +72,38 @@ def test_bad_batches_refused_with_the_field_named(cfgs, kw, field):
     with pytest.raises(ConfigError) as e:
         batch.BatchRun(cfgs, **kw)
     assert e.value.field == field
+
+
+def test_a_batch_runs_once_and_its_progress_reaches_the_total():
+    cfgs = [config.scenario("paper-4.1", duration=0.05),
+            config.apply_overrides(config.scenario("paper-4.1", duration=0.05),
+                                   {"gains.K": 2500})]  # stops at step 26 of 50
+    br = batch.BatchRun(cfgs)
+    seen = []
+    br.run(lambda done, total: seen.append((done, total)))
+    assert seen[-1] == (100, 100)  # the failed hull counts all of its steps
+    with pytest.raises(RuntimeError, match="runs once"):
+        br.run()
+
+
+def test_ctrl_c_in_a_lockstep_batch_stops_at_a_step_boundary(monkeypatch):
+    """SIGINT between the two compiled passes of step 700 of the mujoco.batch engine: the
+    step is finished, the hulls stop together after it with status −1, and rows and
+    every-step accumulators agree (701 each: no half-done step)."""
+    import os
+    import signal
+
+    cfgs = [config.apply_overrides(config.scenario("paper-4.2", duration=3.0), {"seed": i})
+            for i in range(2)]
+    real = batch._post
+
+    def post(k, *args):
+        if k == 700:
+            os.kill(os.getpid(), signal.SIGINT)  # arrives before this step's second pass
+        return real(k, *args)
+
+    monkeypatch.setattr(batch, "_post", post)
+    res = batch.BatchRun(cfgs, engine="mujoco.batch").run()
+    for r in res:
+        assert r.status == -1 and r.message.startswith("interrupted at step 701 ")
+        assert len(r.data) == 701 == r.extra["acc"][sim.A_N]

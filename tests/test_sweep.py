@@ -132,10 +132,11 @@ def test_batched_sweep_rows_equal_one_run_at_a_time(tmp_path):
 
 
 def test_interrupted_sweep_keeps_finished_batches_and_resumes(tmp_path, monkeypatch):
-    """Ctrl-C during the second batch: the first batch's rows are kept, the cut-short runs
-    are not recorded as done, and a re-run finishes with the table of an uninterrupted one."""
+    """Ctrl-C during the second of three batches: the sweep stops there (the third batch
+    never starts), the first batch's rows are kept, the cut-short runs are not recorded as
+    done, and a re-run finishes with the table of an uninterrupted sweep."""
     from ftsmc_mj import batch
-    jobs = sweep.make_jobs("calm", [], list(range(6)), fixed={"duration": 0.2})
+    jobs = sweep.make_jobs("calm", [], list(range(9)), fixed={"duration": 0.2})
     calls = {"n": 0}
     real = batch._many
 
@@ -149,9 +150,29 @@ def test_interrupted_sweep_keeps_finished_batches_and_resumes(tmp_path, monkeypa
     out = tmp_path / "sw"
     with pytest.raises(KeyboardInterrupt):
         sweep.execute(jobs, out, workers=1, batch=3, threads=1, quiet=True)
+    assert calls["n"] == 2
     assert len(sweep.load_rows(out / "rows")) == 3
     monkeypatch.setattr(batch, "_many", real)
     ran, skipped = sweep.execute(jobs, out, workers=1, batch=3, threads=1, quiet=True)
-    assert (ran, skipped) == (3, 3)
+    assert (ran, skipped) == (6, 3)
     sweep.execute(jobs, tmp_path / "ref", workers=1, batch=3, threads=1, quiet=True)
     assert _results(out / "rows") == _results(tmp_path / "ref" / "rows")
+
+
+def test_batches_mix_durations_and_respect_the_memory_cap(monkeypatch):
+    """Runs of other durations share a batch (ordered by length); a batch never holds more
+    recorded rows than BATCH_MEMORY, even with an explicit --batch; refused jobs go alone."""
+    from ftsmc_mj.batch import BatchRun
+    jobs = sweep.make_jobs("calm", [("duration", [0.5, 0.2, 0.3, 0.1])], [0, 1])
+    jobs.append({"scenario": "calm", "overrides": {"wind.speed": -1.0, "seed": 0}})
+    batches = sweep.make_batches(jobs, 0, workers=1)
+    assert [len(b) for b in batches] == [8, 1]
+    durs = [j["overrides"]["duration"] for j in batches[0]]
+    assert durs == sorted(durs)
+    assert batches[1][0]["overrides"]["wind.speed"] == -1.0
+    one = BatchRun.rows_bytes(sweep._job_config(jobs[0]))  # a 0.5 s run
+    monkeypatch.setattr(sweep, "BATCH_MEMORY", 2 * one)
+    for b in sweep.make_batches(jobs[:8], 100, workers=1):
+        assert sum(BatchRun.rows_bytes(sweep._job_config(j)) for j in b) <= 2 * one \
+            or len(b) == 1
+    assert len(sweep.make_batches(jobs[:8], 2, workers=1)) == 4
