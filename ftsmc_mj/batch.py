@@ -327,20 +327,17 @@ class BatchRun:
         h = float(self.h[i])
         message = ""
         if st != sim.STATUS_OK:
-            what = sim.STATUS_TEXT[st]
+            detail = ""
             if st == sim.STATUS_WARNING:
-                what += f" ({self.errors[i]})" if i in self.errors else f" ({self._warnings(i)})"
-            message = f"run stopped at step {k} (t = {k * h:.6g} s): {what}"
+                detail = self.errors[i] if i in self.errors else str(self._warnings(i))
+            message = sim.stop_message(st, k, h, detail)
         elif interrupted and k < self.n_steps[i]:
-            st, message = -1, f"interrupted at step {k} (t = {k * h:.6g} s)"
+            st, message = -1, sim.interrupted_message(k, h)
         every = int(self.rev[i])
         rows = (k + every - 1) // every
         off = int(self.roff[i])
-        res = sim.Result(config=cfg, data=self.rec[off:off + rows], controller=self.names[i],
-                         status=st, message=message, wall_time=self.wall_time / self.n)
-        res.extra["settling_bounds"] = sim.bounds_for(cfg)
-        res.extra["acc"] = self.acc[i].copy()
-        res.extra["h"] = h
+        res = sim.make_result(cfg, self.rec[off:off + rows], self.names[i], st, message,
+                              self.wall_time / self.n, self.acc[i], h)
         res.extra["batch_size"] = self.n
         return res
 

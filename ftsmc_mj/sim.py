@@ -334,11 +334,8 @@ class Simulation:
         pl.gust = float(self._env[0])
         if status != STATUS_OK:
             self.status = status
-            what = STATUS_TEXT[status]
-            if status == STATUS_WARNING:
-                what += f" ({pl.warnings()})"
-            raise SimulationError(f"run stopped at step {self.k} (t = {self.t:.6g} s): {what}",
-                                  self.k, self.t)
+            detail = str(pl.warnings()) if status == STATUS_WARNING else ""
+            raise SimulationError(stop_message(status, self.k, pl.h, detail), self.k, self.t)
         return done
 
     def get_state(self) -> dict:
@@ -393,13 +390,30 @@ def run(cfg: Config, controller: Controller | None = None, *, chunk: int = 20000
     except SimulationError as exc:
         status, message = sim.status, str(exc)
     except KeyboardInterrupt:
-        status, message = -1, f"interrupted at step {sim.k} (t = {sim.t:.6g} s)"
+        status, message = -1, interrupted_message(sim.k, sim.h)
     rows = (sim.k + every - 1) // every
-    res = Result(config=cfg, data=rec[:rows], controller=sim.controller.name, status=status,
-                 message=message, wall_time=_time.perf_counter() - t0)
+    return make_result(cfg, rec[:rows], sim.controller.name, status, message,
+                       _time.perf_counter() - t0, sim.acc, sim.h)
+
+
+def stop_message(status: int, k: int, h: float, detail: str = "") -> str:
+    """What stopped a run at step k and when (one wording for single and batched runs)."""
+    what = STATUS_TEXT[status] + (f" ({detail})" if detail else "")
+    return f"run stopped at step {k} (t = {k * h:.6g} s): {what}"
+
+
+def interrupted_message(k: int, h: float) -> str:
+    return f"interrupted at step {k} (t = {k * h:.6g} s)"
+
+
+def make_result(cfg: Config, data: np.ndarray, controller: str, status: int, message: str,
+                wall_time: float, acc: np.ndarray, h: float) -> Result:
+    """A ``Result`` with its extras: settling bounds, the every-step accumulators, h (s)."""
+    res = Result(config=cfg, data=data, controller=controller, status=status, message=message,
+                 wall_time=wall_time)
     res.extra["settling_bounds"] = bounds_for(cfg)
-    res.extra["acc"] = sim.acc.copy()
-    res.extra["h"] = sim.h
+    res.extra["acc"] = acc.copy()
+    res.extra["h"] = h
     return res
 
 
