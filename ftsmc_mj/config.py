@@ -301,6 +301,20 @@ def parse_value(text: str) -> Any:
         return text
 
 
+def parse_sets(items: list[str], flag: str = "--set") -> dict[str, Any]:
+    """``["wind.speed=20", "gains.p=7"]`` → ``{"wind.speed": 20, "gains.p": 7}`` (TOML values,
+    ``parse_value``); the one parser of ``--set`` for the CLI, sweeps and the viewer."""
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(flag, "expects KEY=VALUE", item)
+        k, v = item.split("=", 1)
+        if not k.strip():
+            raise ConfigError(flag, "needs a field name before '='", item)
+        out[k.strip()] = parse_value(v.strip())
+    return out
+
+
 def apply_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
     """Apply dotted-path overrides, e.g. ``{"wind.speed": 20, "gains.p": 7}``.
 
@@ -333,4 +347,4 @@ def apply_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
 
 
 __all__ = ["Config", "ReferenceParams", "SCENARIOS", "scenario", "apply_overrides", "merge",
-           "save_toml", "load_toml", "to_dict", "from_dict", "parse_value"]
+           "save_toml", "load_toml", "to_dict", "from_dict", "parse_value", "parse_sets"]

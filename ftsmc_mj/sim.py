@@ -52,6 +52,7 @@ N_COLS = 1 + 3 * len(CHANNELS)
 assert COL["z"] == 19 and COL["w_env"] == 43 and N_COLS == 46
 
 STATUS_OK, STATUS_BAD_CMD, STATUS_WARNING, STATUS_NONFINITE, STATUS_BOUND = 0, 1, 2, 3, 4
+STATUS_INTERRUPTED = -1  # cut short by Ctrl-C / SIGTERM (not a numerical failure)
 STATUS_TEXT = {
     STATUS_BAD_CMD: "the commanded τ is not finite, or (without saturation) beyond the "
                     "plant's control range |τ| ≤ 1.05e15",
@@ -390,7 +391,7 @@ def run(cfg: Config, controller: Controller | None = None, *, chunk: int = 20000
     except SimulationError as exc:
         status, message = sim.status, str(exc)
     except KeyboardInterrupt:
-        status, message = -1, interrupted_message(sim.k, sim.h)
+        status, message = STATUS_INTERRUPTED, interrupted_message(sim.k, sim.h)
     rows = (sim.k + every - 1) // every
     return make_result(cfg, rec[:rows], sim.controller.name, status, message,
                        _time.perf_counter() - t0, sim.acc, sim.h)
