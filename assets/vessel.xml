@@ -19,8 +19,8 @@
          here (benchmarks/bench_step.py) and changes no number (tests/test_plant.py). -->
     <flag contact="disable" constraint="disable" gravity="disable"/>
   </option>
-  <!-- nuserdata: layout in _native/passive.c -->
-  <size nuserdata="36"/>
+  <!-- nuserdata is set by plant.py to the size of plant_layout.USERDATA (read by
+       _native/passive.c) -->
 
   <default>
     <geom contype="0" conaffinity="0" group="1"/>

@@ -25,6 +25,9 @@ from scipy.integrate import solve_ivp
 from ftsmc_mj import hydro
 from ftsmc_mj.params import CurrentParams, WindParams
 from ftsmc_mj.plant import CTRL_SCALE, Plant
+from ftsmc_mj.plant_layout import PACKED, USERDATA
+
+U_ENABLED = USERDATA["enabled"]
 
 T, SEG = 60.0, 5.0
 
@@ -39,7 +42,7 @@ def main() -> None:
 
     pl = Plant(wind=WindParams(enabled=False), current=cur)
     P = pl.P
-    M, Minv, D = (P[a:a + 9].reshape(3, 3) for a in (1, 10, 19))
+    M, Minv, D = (P[PACKED.slice(f)].reshape(3, 3) for f in ("M", "Minv", "D"))
 
     def rhs(t, x, tau):
         nd = hydro.model_nu_dot(1, M, Minv, D, x[3:], x[2], tau, np.zeros(3), cur.speed,
@@ -63,7 +66,7 @@ def main() -> None:
     # zero-order hold through xfrc_applied, callback off
     pl.reset(eta0, hydro.body_to_ned(eta0[2], nu0))
     m, d = pl.model, pl.data
-    d.userdata[32] = 0.0
+    d.userdata[U_ENABLED] = 0.0
     K = pl.K
     body = m.body("hull").id
     mass = pl.vessel.mass
@@ -79,7 +82,7 @@ def main() -> None:
         mujoco.mj_step(m, d)
     t_zoh = (time.perf_counter() - t0) / len(taus) * 1e6
     e_zoh = np.abs(d.qpos[:2] - x[:2]).max(), abs(d.qpos[2] - x[2])
-    d.userdata[32] = 1.0
+    d.userdata[U_ENABLED] = 1.0
     print(f"60 s, h = 1 ms, ψ turned {x[2] - eta0[2]:.2f} rad; error against solve_ivp:")
     print(f"  per RK4 stage (C callback):  position {e_stage[0]:.2e} m, heading "
           f"{e_stage[1]:.2e} rad, {t_stage:.1f} µs/step (compiled loop)")

@@ -15,6 +15,9 @@ import numpy as np
 
 from ftsmc_mj import config, sim
 from ftsmc_mj.plant import Plant
+from ftsmc_mj.plant_layout import USERDATA
+
+U_ENABLED = USERDATA["enabled"]
 
 N = 20000
 REPS = 7
@@ -37,9 +40,9 @@ def main() -> None:
     m, d = plant.model, plant.data
 
     def bare(n):
-        d.userdata[32] = 0.0  # callback off: MuJoCo alone, same model and actuators
+        d.userdata[U_ENABLED] = 0.0  # callback off: MuJoCo alone, same model and actuators
         mujoco.mj_step(m, d, nstep=n)
-        d.userdata[32] = 1.0
+        d.userdata[U_ENABLED] = 1.0
 
     taus = np.tile([1e6, -2e6, 1e8], (N, 1))
 

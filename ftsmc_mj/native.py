@@ -1,9 +1,10 @@
 """Build and load the small C helper (``_native/passive.c``) that MuJoCo calls per RK4 stage.
 
 The library is compiled on first use with the system C compiler (``cc``/``gcc``) against the
-headers and ``libmujoco`` that ship inside the ``mujoco`` wheel, and cached under
-``$FTSMC_MJ_CACHE`` (default ``~/.cache/ftsmc_mj``), keyed by the source, the MuJoCo version
-and the Python platform. Nothing is written into the source tree.
+headers and ``libmujoco`` that ship inside the ``mujoco`` wheel and the header
+``ftsmc_layout.h`` (the userdata offsets) generated from ``plant_layout.USERDATA``, and cached
+under ``$FTSMC_MJ_CACHE`` (default ``~/.cache/ftsmc_mj``), keyed by the source, the generated
+header, the MuJoCo version and the Python platform. Nothing is written into the source tree.
 
 Why C: the plant's hydrodynamic terms depend on the state, and recomputing them at every
 integrator stage is what makes MuJoCo's RK4 match the ODE to ~1e-11 m instead of ~4e-3 m; a
@@ -24,6 +25,7 @@ from pathlib import Path
 
 import mujoco
 
+from . import plant_layout
 from ._cache import cache_dir
 
 _SRC = Path(__file__).with_name("_native") / "passive.c"
@@ -42,8 +44,10 @@ def _mujoco_lib() -> Path:
 def library() -> ctypes.CDLL:
     """The compiled helper, built if needed. Raises RuntimeError with the compiler's output."""
     src = _SRC.read_bytes()
+    header = plant_layout.c_header()
     lib_mj = _mujoco_lib()
-    key = hashlib.sha256(src + mujoco.__version__.encode() + sysconfig.get_platform().encode()
+    key = hashlib.sha256(src + header.encode() + mujoco.__version__.encode()
+                         + sysconfig.get_platform().encode()
                          + str(lib_mj).encode()).hexdigest()[:16]
     out = cache_dir() / f"ftsmc_native_{key}.so"
     if not out.exists():
@@ -54,9 +58,14 @@ def library() -> ctypes.CDLL:
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_suffix(f".{os.getpid()}.tmp")
         inc = Path(mujoco.__file__).parent / "include"
-        cmd = [cc, "-O2", "-shared", "-fPIC", "-std=c99", f"-I{inc}", str(_SRC), "-o",
+        # the userdata offsets, generated from plant_layout.USERDATA (the one declaration)
+        gen = out.parent / f"ftsmc_layout_{key}.{os.getpid()}"
+        gen.mkdir(parents=True, exist_ok=True)
+        (gen / "ftsmc_layout.h").write_text(header)
+        cmd = [cc, "-O2", "-shared", "-fPIC", "-std=c99", f"-I{gen}", f"-I{inc}", str(_SRC), "-o",
                str(tmp), str(lib_mj), f"-Wl,-rpath,{lib_mj.parent}", "-lm"]
         res = subprocess.run(cmd, capture_output=True, text=True)
+        shutil.rmtree(gen, ignore_errors=True)
         if res.returncode != 0:
             raise RuntimeError("building the MuJoCo callback failed:\n" + " ".join(cmd)
                                + "\n" + res.stderr)

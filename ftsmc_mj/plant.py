@@ -33,7 +33,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from . import hydro, native
+from . import hydro, native, plant_layout
 from .params import CurrentParams, PlantParams, SaturationParams, VesselParams, WindParams
 from .validation import ConfigError, SimulationError, check_finite_array
 
@@ -52,17 +52,22 @@ SCENE_XML = ASSETS / "scene.xml"
 
 CTRL_SCALE = 2.0**20
 MAX_CTRL = 1e9  # refuse commands whose ctrl would come within 10× of MuJoCo's 1e10
-FT_MAGIC = 314159.0
-N_USER = 36  # userdata layout: _native/passive.c
-U_WIND = 33
+FT_MAGIC = plant_layout.FT_MAGIC
+N_USER = plant_layout.USERDATA.size  # userdata layout: plant_layout.USERDATA
+U_WIND = plant_layout.USERDATA["wind"]
 
-# Layout of the packed plant parameter vector handed to compiled code (``pack``).
-P_MODEL, P_M, P_MINV, P_D = 0, 1, 10, 19
-P_LO, P_HI = 28, 31
-P_WIND_ON, P_WIND_V, P_WIND_DIR, P_GUST_ON, P_GUST_SIG, P_GUST_T = 34, 35, 36, 37, 38, 39
-P_AF, P_AL, P_LEN, P_CDT, P_CDLB, P_CDLS, P_DELTA, P_SL, P_RHO = range(40, 49)
-P_CUR_V, P_CUR_DIR, P_H = 49, 50, 51
-P_SIZE = 52
+# Offsets into the packed plant parameter vector (``pack``), from plant_layout.PACKED. numba
+# reads module-level integers as compile-time constants.
+_PL = plant_layout.PACKED
+P_MODEL, P_M, P_MINV, P_D = _PL["model"], _PL["M"], _PL["Minv"], _PL["D"]
+P_LO, P_HI = _PL["lo"], _PL["hi"]
+P_WIND_ON, P_WIND_V, P_WIND_DIR = _PL["wind_on"], _PL["wind_v"], _PL["wind_dir"]
+P_GUST_ON, P_GUST_SIG, P_GUST_T = _PL["gust_on"], _PL["gust_sig"], _PL["gust_t"]
+P_AF, P_AL, P_LEN, P_CDT = _PL["af"], _PL["al"], _PL["len"], _PL["cdt"]
+P_CDLB, P_CDLS, P_DELTA, P_SL, P_RHO = _PL["cdlb"], _PL["cdls"], _PL["delta"], _PL["sl"], \
+    _PL["rho"]
+P_CUR_V, P_CUR_DIR, P_H = _PL["cur_v"], _PL["cur_dir"], _PL["h"]
+P_SIZE = _PL.size
 
 
 def _resolve_xml(xml_path: Path | str | None) -> Path:
@@ -226,7 +231,9 @@ class Plant:
 
         native.install_callback()
         self._step = native.step_function()
-        self.model = mujoco.MjModel.from_xml_path(str(_resolve_xml(xml_path)))
+        spec = mujoco.MjSpec.from_file(str(_resolve_xml(xml_path)))
+        spec.nuserdata = N_USER  # the size of plant_layout.USERDATA, not a literal in the XML
+        self.model = spec.compile()
         self.model.opt.timestep = self.params.timestep
         self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
         self.data = mujoco.MjData(self.model)
@@ -267,8 +274,6 @@ class Plant:
         self._act_tau = [m.actuator(n).id for n in ("tau_X", "tau_Y", "tau_N")]
         if self._act_tau != [0, 1, 2] or m.nu != 3:
             raise ValueError("the vessel model must have exactly the motors tau_X, tau_Y, tau_N")
-        if m.nuserdata < N_USER:
-            raise ValueError(f"the vessel model needs <size nuserdata=\"{N_USER}\"/>")
 
     def pack(self) -> np.ndarray:
         """The packed parameter vector for compiled code (layout ``P_*``)."""
@@ -291,18 +296,19 @@ class Plant:
         P[P_CUR_V] = c.speed if c.enabled else 0.0
         P[P_CUR_DIR] = c.direction
         P[P_H] = self.h
-        # the callback's view of the same numbers (layout in _native/passive.c)
+        # the callback's view of the same numbers (plant_layout.USERDATA)
         u = self.data.userdata
+        U = plant_layout.USERDATA
         u[:] = 0.0
-        u[0] = FT_MAGIC
-        u[1] = P[P_MODEL]
-        u[2], u[3] = P[P_CUR_V], P[P_CUR_DIR]
-        u[4:13] = self.K.ravel()
-        u[13:22] = P[P_M:P_M + 9]
-        u[22:31] = P[P_D:P_D + 9]
-        u[31] = ves.mass
-        u[32] = 1.0
-        u[U_WIND:U_WIND + 3] = 0.0
+        u[U["magic"]] = FT_MAGIC
+        u[U["model"]] = P[P_MODEL]
+        u[U["cur_speed"]], u[U["cur_dir"]] = P[P_CUR_V], P[P_CUR_DIR]
+        u[U.slice("K")] = self.K.ravel()
+        u[U.slice("M")] = P[P_M:P_M + 9]
+        u[U.slice("D")] = P[P_D:P_D + 9]
+        u[U["mass"]] = ves.mass
+        u[U["enabled"]] = 1.0
+        u[U.slice("wind")] = 0.0
         return P
 
     # ----------------------------------------------------------------- state

@@ -11,6 +11,7 @@ from scipy.integrate import solve_ivp
 from ftsmc_mj import config, hydro, sim
 from ftsmc_mj.params import CurrentParams, PlantParams, SaturationParams, WindParams
 from ftsmc_mj.plant import CTRL_SCALE, Plant
+from ftsmc_mj.plant_layout import PACKED
 from ftsmc_mj.validation import ConfigError, SimulationError
 
 SEG = 5.0  # s, the τ and w of the test are constant over each segment
@@ -22,7 +23,7 @@ def reference_ivp(model: str, eta0, nu0, taus, ws, h, cur=(0.771, math.pi / 12))
     """Integrate the model's own ODE (hydro.model_nu_dot) with DOP853, tol 1e-12."""
     pl = Plant(wind=NO_WIND)  # only for its packed M, M⁻¹, D
     P = pl.P
-    M, Minv, D = (P[a:a + 9].reshape(3, 3) for a in (1, 10, 19))
+    M, Minv, D = (P[PACKED.slice(f)].reshape(3, 3) for f in ("M", "Minv", "D"))
     mid = hydro.MODEL_ID[model]
     n_per = int(round(SEG / h))
 

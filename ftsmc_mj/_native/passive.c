@@ -6,11 +6,10 @@
  * see ../shared/notes/mujoco.md and tests/test_plant.py).
  *
  * It acts only on an mjData whose userdata starts with FT_MAGIC (others are left alone, since
- * the callback is process-global). Layout of d->userdata (doubles), written by plant.py:
- *   [0] FT_MAGIC  [1] model (0 design, 1 paper, 2 physical)  [2] current speed (m/s)
- *   [3] current direction, towards, NED (rad)  [4..12] K = M_RB M^-1 (row major)
- *   [13..21] M  [22..30] D  [31] rigid-body mass m (kg)  [32] enabled (1/0)
- *   [33..35] wind force, body frame (N, N, N m), held over the control period
+ * the callback is process-global). The layout of d->userdata (doubles), written by plant.py,
+ * is declared once in ftsmc_mj/plant_layout.py (USERDATA); native.py generates the header
+ * ftsmc_layout.h (FT_U_* offsets, FT_NUSER, FT_MAGIC) from it at build time. Never index
+ * userdata with a literal here (tests/test_layout.py checks).
  * Joints: qpos[0] = n, qpos[1] = e (world slides), qpos[2] = psi (hinge about down).
  *
  * The same physics, written in Python, is ftsmc_mj/hydro.py (model_nu_dot); the tests compare
@@ -19,9 +18,7 @@
 #include <math.h>
 #include <stdint.h>
 #include <mujoco/mujoco.h>
-
-#define FT_MAGIC 314159.0
-#define FT_NUSER 36
+#include "ftsmc_layout.h"
 
 static void matvec(const double* A, const double* x, double* y) {
   for (int i = 0; i < 3; i++) y[i] = A[3*i]*x[0] + A[3*i+1]*x[1] + A[3*i+2]*x[2];
@@ -30,17 +27,18 @@ static void matvec(const double* A, const double* x, double* y) {
 void ftsmc_passive(const mjModel* m, mjData* d) {
   if (m->nuserdata < FT_NUSER || m->nv < 3) return;
   const double* p = d->userdata;
-  if (p[0] != FT_MAGIC || p[32] == 0.0) return;
-  const int model = (int)p[1];
-  const double* K = p + 4;
-  const double* M = p + 13;
-  const double* D = p + 22;
-  const double mass = p[31];
+  if (p[FT_U_MAGIC] != FT_MAGIC || p[FT_U_ENABLED] == 0.0) return;
+  const int model = (int)p[FT_U_MODEL];
+  const double* K = p + FT_U_K;
+  const double* M = p + FT_U_M;
+  const double* D = p + FT_U_D;
+  const double mass = p[FT_U_MASS];
   const double psi = d->qpos[2];
   const double c = cos(psi), s = sin(psi);
   const double* qv = d->qvel;
   const double nu[3] = {c*qv[0] + s*qv[1], -s*qv[0] + c*qv[1], qv[2]};
-  const double nuc[3] = {p[2]*cos(p[3] - psi), p[2]*sin(p[3] - psi), 0.0};
+  const double vc = p[FT_U_CUR_SPEED], bc = p[FT_U_CUR_DIR];
+  const double nuc[3] = {vc*cos(bc - psi), vc*sin(bc - psi), 0.0};
   double h[3], t1[3], t2[3], f[3];
   if (model == 2) {
     /* physical: M nu_r' + C(nu_r) nu_r + D nu_r = tau + wind;  h = -C nu_r - D nu_r + M nu_c' + wind */
@@ -51,12 +49,12 @@ void ftsmc_passive(const mjModel* m, mjData* d) {
     const double nudc[3] = {nu[2]*nuc[1], -nu[2]*nuc[0], 0.0};
     matvec(D, nur, t1);
     matvec(M, nudc, t2);
-    for (int i = 0; i < 3; i++) h[i] = -Cn[i] - t1[i] + t2[i] + p[33 + i];
+    for (int i = 0; i < 3; i++) h[i] = -Cn[i] - t1[i] + t2[i] + p[FT_U_WIND + i];
   } else {
     /* design, paper: h = -D nu + D nu_c + wind  (current load D nu_c) */
     const double dn[3] = {nuc[0] - nu[0], nuc[1] - nu[1], -nu[2]};
     matvec(D, dn, h);
-    for (int i = 0; i < 3; i++) h[i] += p[33 + i];
+    for (int i = 0; i < 3; i++) h[i] += p[FT_U_WIND + i];
   }
   matvec(K, h, f);
   if (model != 0) {          /* + C_RB(nu) nu = [-m r v, m r u, 0] of the MuJoCo body */
