@@ -44,8 +44,6 @@ from numba import njit
 PLANT_MODELS = ("design", "paper", "physical")
 MODEL_ID = {name: i for i, name in enumerate(PLANT_MODELS)}
 
-RHO_AIR = 1.224  # kg/m³, air at 15 °C (Fossen 2011, §8.1)
-
 
 # --------------------------------------------------------------------------- kinematics
 @njit(cache=True)
@@ -101,16 +99,11 @@ def wrap_angle(a):
 
 @njit(cache=True)
 def mv3(A: np.ndarray, x0: float, x1: float, x2: float):
-    """A x for a 3×3 A, as a tuple (the allocation-free core of ``mv``)."""
+    """A x for a 3×3 A, as a tuple (written out: numba's ``@`` calls BLAS, ~10× slower at
+    this size)."""
     return (A[0, 0] * x0 + A[0, 1] * x1 + A[0, 2] * x2,
             A[1, 0] * x0 + A[1, 1] * x1 + A[1, 2] * x2,
             A[2, 0] * x0 + A[2, 1] * x1 + A[2, 2] * x2)
-
-
-@njit(cache=True)
-def mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """A x for a 3×3 A, written out (numba's ``@`` calls BLAS: ~10× slower at this size)."""
-    return _arr(mv3(A, x[0], x[1], x[2]))
 
 
 # --------------------------------------------------------------------------- hydrodynamics
@@ -153,15 +146,6 @@ def coriolis_matrix(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
     C[2, 0] = a
     C[2, 1] = -b
     return C
-
-
-@njit(cache=True)
-def coriolis_rb_force(m: float, nu: np.ndarray) -> np.ndarray:
-    """C_RB(ν)ν = [−m r v, m r u, 0] of the MuJoCo rigid body (CoM at the body origin)."""
-    out = np.zeros(3)
-    out[0] = -m * nu[2] * nu[1]
-    out[1] = m * nu[2] * nu[0]
-    return out
 
 
 @njit(cache=True)

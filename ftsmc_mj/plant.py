@@ -48,7 +48,6 @@ def _assets_dir() -> Path:
 
 ASSETS = _assets_dir()
 VESSEL_XML = ASSETS / "vessel.xml"
-SCENE_XML = ASSETS / "scene.xml"
 
 CTRL_SCALE = 2.0**20
 MAX_CTRL = 1e9  # refuse commands whose ctrl would come within 10× of MuJoCo's 1e10
@@ -87,12 +86,6 @@ def plant_wind3(P: np.ndarray, gust: float, psi: float, u: float, v: float):
         w = 0.0
     return hydro.wind3(w, P[P_WIND_DIR], psi, u, v, P[P_AF], P[P_AL], P[P_LEN], P[P_CDT],
                        P[P_CDLB], P[P_CDLS], P[P_DELTA], P[P_SL], P[P_RHO])
-
-
-@njit(cache=True)
-def plant_wind(P: np.ndarray, gust: float, psi: float, nu: np.ndarray) -> np.ndarray:
-    """Body-frame wind force at this instant, with the current gust speed (m/s)."""
-    return hydro._arr(plant_wind3(P, gust, psi, nu[0], nu[1]))
 
 
 @njit(cache=True)
@@ -365,6 +358,13 @@ class Plant:
         s = self._sig
         return {"nu": s[0:3].copy(), "eta_dot": s[3:6].copy(), "tau": s[6:9].copy(),
                 "w_env": s[9:12].copy(), "wind": s[12:15].copy(), "D_true": s[15:18].copy()}
+
+    def sync(self, k: int, gust: float) -> None:
+        """Take over the step counter k and the gust speed (m/s) after a compiled loop
+        (``sim.Simulation.advance``, the batched engines) advanced this plant's MuJoCo data:
+        the plant owns both, the loops that step it report them back here."""
+        self.k = int(k)
+        self.gust = float(gust)
 
     def get_state(self) -> PlantState:
         return PlantState(self.k, float(self.data.time), self._qpos.copy(), self._qvel.copy(),

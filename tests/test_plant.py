@@ -185,3 +185,22 @@ def test_profiler_clock_off_is_on_and_changes_nothing():
     finally:
         native.disable_profiler_timer()
     assert np.array_equal(fast.data, timed.data, equal_nan=True)
+
+
+def test_sync_hands_k_and_gust_back_to_the_plant():
+    """A loop that stepped the MuJoCo data itself reports k and the gust with ``sync``; the
+    plant then continues exactly as if it had taken those steps (same gust draws)."""
+    a = Plant(wind=WindParams(gust_sigma=3.0), seed=7)
+    b = Plant(wind=WindParams(gust_sigma=3.0), seed=7)
+    tau = np.array([1e6, -2e6, 1e8])
+    for _ in range(50):
+        a.step(tau)
+    b.data.qpos[:] = a.data.qpos
+    b.data.qvel[:] = a.data.qvel
+    b.data.time = a.data.time
+    b.sync(a.k, a.gust)
+    for _ in range(50):
+        a.step(tau)
+        b.step(tau)
+    assert a.gust != 0.0 and b.k == a.k == 100
+    assert b.gust == a.gust and np.array_equal(b.data.qpos, a.data.qpos)

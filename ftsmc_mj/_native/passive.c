@@ -67,7 +67,6 @@ void ftsmc_passive(const mjModel* m, mjData* d) {
 }
 
 void ftsmc_install(void) { mjcb_passive = ftsmc_passive; }
-void ftsmc_uninstall(void) { if (mjcb_passive == ftsmc_passive) mjcb_passive = 0; }
 int ftsmc_installed(void) { return mjcb_passive == ftsmc_passive; }
 
 /* nstep mj_steps; returns the total MuJoCo warning count afterwards (0 = clean). Called from
