@@ -7,6 +7,8 @@ model's ODE, 60 s of piecewise-constant τ (one 5 s segment each), ψ turning by
 * ``xfrc`` — computed once per step from the state at t_k and written into ``xfrc_applied``
   (world frame, at the CoM) — a zero-order hold over the step;
 * ``stage`` — the compiled ``mjcb_passive`` callback, recomputed at each of RK4's 4 stages.
+  (``env_input="callback"``: the current, too; the default plant holds the current load in
+  ``xfrc_applied``, see ``bench_env_xfrc.py``).
 
 Prints the final position/heading errors and the cost per step of each as measured (the
 xfrc variant from a Python loop; the callback costs ~0.2 µs of MuJoCo's step, see
@@ -40,7 +42,7 @@ def main() -> None:
     eta0, nu0 = np.array([3.0, -2.0, 0.3]), np.array([1.5, -0.4, 0.004])
     cur = CurrentParams(speed=0.771, direction=math.pi / 12)
 
-    pl = Plant(wind=WindParams(enabled=False), current=cur)
+    pl = Plant(wind=WindParams(enabled=False), current=cur, env_input="callback")
     P = pl.P
     M, Minv, D = (P[PACKED.slice(f)].reshape(3, 3) for f in ("M", "Minv", "D"))
 

@@ -227,3 +227,30 @@ class PlantParams:
     def __post_init__(self) -> None:
         check_choice("plant.model", self.model, ("design", "paper", "physical"))
         check_range("plant.timestep", self.timestep, 1e-5, 0.1)
+
+
+# ------------------------------------------------------------------ actuators (issue 15)
+#: Thruster layouts of ``actuators.LAYOUTS`` (names only here, so params stays import-light).
+THRUSTER_LAYOUTS = ("tanker", "supply")
+ACTUATOR_KINDS = ("generalized", "thrusters")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ActuatorParams:
+    """How the control reaches the hull.
+
+    Attributes:
+        kind: ``generalized`` (default, the paper's): three motors apply τ itself, clipped by
+            ``saturation`` (eq. 38). ``thrusters``: the thrusters of ``layout`` with their
+            own asymmetric limits and first-order lag, τ allocated by the pseudo-inverse
+            (``ftsmc_mj.actuators``); ``saturation`` is then not used.
+        layout: ``tanker`` (the paper's vessel) or ``supply`` (Fossen's offshore supply vessel,
+            PythonVehicleSimulator ``supply.py``).
+    """
+
+    kind: str = "generalized"
+    layout: str = "tanker"
+
+    def __post_init__(self) -> None:
+        check_choice("actuators.kind", self.kind, ACTUATOR_KINDS)
+        check_choice("actuators.layout", self.layout, THRUSTER_LAYOUTS)

@@ -7,13 +7,23 @@ How the paper's vessel is put into MuJoCo (exactly, not approximately):
 * The control τ (body frame) goes through three motors on the body site whose gear columns
   are K = M_RB M⁻¹ (``hydro.mass_shaping``), so MuJoCo applies K τ at every integrator stage,
   with their ``forcerange`` the saturation of eq. 38.
-* The wind (with gusts) is computed once per control period from the state at t_k and held
-  constant in the body frame over the period (a sampled exogenous input); the callback below
-  applies K·wind with the other terms. (Three more motors would do the same at +1.5 µs/step.)
-* Everything that depends on the state — D ν, the current, the Coriolis terms of the
-  ``physical`` model, the C_RB(ν)ν of the MuJoCo body — is added to ``qfrc_passive`` by the
-  compiled callback ``_native/passive.c`` at every RK4 stage, so that the motion obeys
-  M ν̇ = τ + w − D ν + e_model(ν) of ``hydro.model_nu_dot`` to ≤ 3e-11 m over a minute.
+* With ``actuators.kind = "thrusters"`` the motors are one filter actuator per thruster
+  instead (``actuators``): τ is allocated by the pseudo-inverse, each command clipped to its
+  thruster's asymmetric range, the lag integrated by MuJoCo (``data.act``).
+* The environment is sampled once per control period from the state at t_k and held: the
+  wind (with gusts) and, in the ``design``/``paper`` models, the current load D ν_c(ψ_k) are
+  written as the world-frame wrench R(ψ_k) K w at the CoM into the hull's ``xfrc_applied``
+  (``env_input="xfrc"``, the default, as the design card specifies), so they are held in the
+  world frame. ``env_input="callback"`` keeps the plant before issue 15: the wind held in the
+  body frame and the current re-evaluated, both in the callback. Difference over 60 s
+  (``benchmarks/bench_env_xfrc.py``): 3e-5 m open loop against the continuous current,
+  ≤ 8e-7 m closed loop (paper-4.2), the tracking error unchanged to 4 digits.
+* Everything else that depends on the state — D ν, the Coriolis terms of the ``physical``
+  model and its relative-velocity current, the C_RB(ν)ν of the MuJoCo body — is added to
+  ``qfrc_passive`` by the compiled callback ``_native/passive.c`` at every RK4 stage, so that
+  the motion obeys M ν̇ = τ + w − D ν + e_model(ν) of ``hydro.model_nu_dot`` to ≤ 3e-11 m
+  over a minute (with the held environment modelled the same way in the reference: ≤ 1e-12
+  m, ``tests/test_plant.py``).
 
 Units: ``ctrl`` is τ / CTRL_SCALE with CTRL_SCALE = 2²⁰ N (N·m): MuJoCo zeroes *all* actuator
 forces when any |ctrl| > 1e10 (mjMAXVAL); the unsaturated case commands ~1e14 N·m at t = 0.
@@ -33,8 +43,16 @@ import mujoco
 import numpy as np
 from numba import njit
 
+from . import actuators as _thr
 from . import hydro, native, plant_layout
-from .params import CurrentParams, PlantParams, SaturationParams, VesselParams, WindParams
+from .params import (
+    ActuatorParams,
+    CurrentParams,
+    PlantParams,
+    SaturationParams,
+    VesselParams,
+    WindParams,
+)
 from .validation import ConfigError, SimulationError, check_finite_array
 
 
@@ -54,6 +72,7 @@ MAX_CTRL = 1e9  # refuse commands whose ctrl would come within 10× of MuJoCo's 
 FT_MAGIC = plant_layout.FT_MAGIC
 N_USER = plant_layout.USERDATA.size  # userdata layout: plant_layout.USERDATA
 U_WIND = plant_layout.USERDATA["wind"]
+U_CUR_CB = plant_layout.USERDATA["cur_cb"]
 
 # Offsets into the packed plant parameter vector (``pack``), from plant_layout.PACKED. numba
 # reads module-level integers as compile-time constants.
@@ -66,7 +85,12 @@ P_AF, P_AL, P_LEN, P_CDT = _PL["af"], _PL["al"], _PL["len"], _PL["cdt"]
 P_CDLB, P_CDLS, P_DELTA, P_SL, P_RHO = _PL["cdlb"], _PL["cdls"], _PL["delta"], _PL["sl"], \
     _PL["rho"]
 P_CUR_V, P_CUR_DIR, P_H = _PL["cur_v"], _PL["cur_dir"], _PL["h"]
+P_ENV_XFRC, P_HULL, P_K = _PL["env_xfrc"], _PL["hull"], _PL["K"]
+P_N_THR, P_BPINV, P_BCOL = _PL["n_thr"], _PL["Bpinv"], _PL["bcol"]
+P_THR_LO, P_THR_HI = _PL["thr_lo"], _PL["thr_hi"]
 P_SIZE = _PL.size
+THR_MAX = plant_layout.THR_MAX
+ENV_INPUTS = ("xfrc", "callback")
 
 
 def _resolve_xml(xml_path: Path | str | None) -> Path:
@@ -92,15 +116,46 @@ def plant_wind3(P: np.ndarray, gust: float, psi: float, u: float, v: float):
 def plant_pre_step(P: np.ndarray, gust: float, qpos: np.ndarray, qvel: np.ndarray,
                    ctrl: np.ndarray, userdata: np.ndarray, tau_cmd: np.ndarray,
                    w_exo: np.ndarray, out: np.ndarray) -> int:
-    """Write one control period's ``ctrl`` (τ) and wind (userdata), and the plant's signals
-    at t_k into ``out``. ``w_exo`` is an extra exogenous body-frame force added to the wind
-    (zeros in normal runs; the tests use it for piecewise-constant w).
+    """``plant_pre_step_io`` without ``act``, ``xfrc_applied`` and the thruster signals (the
+    signature the loops of ``sim``/``batch`` call today).
 
-    ``out`` (18,) receives ν (0:3), η̇ (3:6), τ applied (6:9), w_env (9:12), the wind (12:15)
-    and the true augmented disturbance D of eq. 8 (15:18), all at t_k. Returns 0, or 1 when
-    a command is not finite or, without limits, would exceed MuJoCo's control range.
+    It cannot reach ``xfrc_applied``, so the environment goes through the callback
+    (``Plant(env_input="callback")``, bit-identical to the plant before the xfrc path), and
+    with thrusters it cannot read the lag state: τ applied (``out[6:9]``) is then the steady
+    thrust B·clip(B⁺τ) instead of the delivered one. Use ``plant_pre_step_io``.
+    """
+    return plant_pre_step_io(P, gust, qpos, qvel, qpos[:0], ctrl, userdata,
+                             out[:0].reshape(0, 6), tau_cmd, w_exo, out, out[:0])
 
-    Allocation-free (tuples and ``out``): it runs once per control step.
+
+@njit(cache=True)
+def plant_pre_step_io(P: np.ndarray, gust: float, qpos: np.ndarray, qvel: np.ndarray,
+                      act: np.ndarray, ctrl: np.ndarray, userdata: np.ndarray,
+                      xfrc: np.ndarray, tau_cmd: np.ndarray, w_exo: np.ndarray,
+                      out: np.ndarray, thr: np.ndarray) -> int:
+    """Write one control period's inputs into MuJoCo's data and the plant's signals at t_k.
+
+    Args:
+        P: ``Plant.P`` (layout ``plant_layout.PACKED``).
+        gust: gust speed at t_k (m/s).
+        qpos, qvel, act, ctrl, userdata, xfrc: the MuJoCo data's arrays (``xfrc`` is
+            ``data.xfrc_applied``, (nbody, 6); ``act`` the thruster lag states).
+        tau_cmd: the controller's τ (body frame; N, N, N·m), any size: the plant clips.
+        w_exo: an extra exogenous body-frame force added to the wind (zeros in normal runs;
+            the tests use it for piecewise-constant w).
+        out: (18,) receives ν (0:3), η̇ (3:6), τ applied at t_k (6:9), w_env (9:12), the wind
+            (12:15) and the true augmented disturbance D of eq. 8 (15:18), all at t_k.
+        thr: (2 THR_MAX,) or empty: with thrusters, each thruster's command after its clip
+            (0:n, N) and its delivered thrust at t_k (THR_MAX:THR_MAX+n, N).
+
+    What goes where (``Plant`` docstring): τ to ``ctrl`` (generalised motors: the clipped τ;
+    thrusters: clip(B⁺τ) per thruster, MuJoCo lags it); the environment held over the period
+    — the wind (+ w_exo) and, in the design/paper models, the current load D ν_c(ψ_k) — as
+    the world-frame wrench R(ψ_k) K w into ``xfrc[hull]`` (``P[env_xfrc]`` = 1 and ``xfrc``
+    given), else as the body-frame wind in ``userdata`` for the callback.
+
+    Returns 0, or 1 when a command is not finite or, without limits, would exceed MuJoCo's
+    control range. Allocation-free (tuples and ``out``): it runs once per control step.
     """
     psi = qpos[2]
     c, s = math.cos(psi), math.sin(psi)
@@ -108,28 +163,74 @@ def plant_pre_step(P: np.ndarray, gust: float, qpos: np.ndarray, qvel: np.ndarra
     wd = plant_wind3(P, gust, psi, u, v)
     w0, w1, w2 = wd[0] + w_exo[0], wd[1] + w_exo[1], wd[2] + w_exo[2]
     for i in range(3):
-        cmd = tau_cmd[i]
-        if not math.isfinite(cmd):
+        if not math.isfinite(tau_cmd[i]):
             return 1
-        lo = P[P_LO + i]
-        hi = P[P_HI + i]
-        t = lo if cmd < lo else (hi if cmd > hi else cmd)
-        # With limits the motor's output is the clipped command whatever its size, so the
-        # clipped value goes to ctrl (MuJoCo clips it again, to the same number). Without
-        # limits a command whose ctrl would approach MuJoCo's 1e10 is refused: MuJoCo would
-        # silently zero every actuator force.
-        if abs(t) > MAX_CTRL * CTRL_SCALE:
-            return 1
-        ctrl[i] = t / CTRL_SCALE
-        out[6 + i] = t
-    userdata[U_WIND] = w0
-    userdata[U_WIND + 1] = w1
-    userdata[U_WIND + 2] = w2
+    nthr = int(P[P_N_THR])
+    if nthr == 0:
+        for i in range(3):
+            cmd = tau_cmd[i]
+            lo = P[P_LO + i]
+            hi = P[P_HI + i]
+            t = lo if cmd < lo else (hi if cmd > hi else cmd)
+            # With limits the motor's output is the clipped command whatever its size, so the
+            # clipped value goes to ctrl (MuJoCo clips it again, to the same number). Without
+            # limits a command whose ctrl would approach MuJoCo's 1e10 is refused: MuJoCo
+            # would silently zero every actuator force.
+            if abs(t) > MAX_CTRL * CTRL_SCALE:
+                return 1
+            ctrl[i] = t / CTRL_SCALE
+            out[6 + i] = t
+    else:
+        t0 = t1 = t2 = 0.0
+        has_act = act.shape[0] >= nthr
+        for i in range(nthr):
+            b = P_BPINV + 3 * i
+            cmd = P[b] * tau_cmd[0] + P[b + 1] * tau_cmd[1] + P[b + 2] * tau_cmd[2]
+            lo = P[P_THR_LO + i]
+            hi = P[P_THR_HI + i]
+            cmd = lo if cmd < lo else (hi if cmd > hi else cmd)
+            ctrl[i] = cmd / CTRL_SCALE
+            # delivered thrust at t_k: the lag state, clipped like MuJoCo's forcerange
+            f = act[i] * CTRL_SCALE if has_act else cmd
+            f = lo if f < lo else (hi if f > hi else f)
+            if thr.shape[0] >= 2 * THR_MAX:
+                thr[i] = cmd
+                thr[THR_MAX + i] = f
+            k = P_BCOL + 3 * i
+            t0 += P[k] * f
+            t1 += P[k + 1] * f
+            t2 += P[k + 2] * f
+        out[6], out[7], out[8] = t0, t1, t2
     model = int(P[P_MODEL])
     M = P[P_M:P_M + 9].reshape(3, 3)
     Minv = P[P_MINV:P_MINV + 9].reshape(3, 3)
     D = P[P_D:P_D + 9].reshape(3, 3)
     nuc = hydro.current3(P[P_CUR_V], P[P_CUR_DIR], psi)
+    hull = int(P[P_HULL])
+    if P[P_ENV_XFRC] != 0.0 and xfrc.shape[0] > hull:
+        # the held environment as a world-frame wrench at the CoM: R(ψ_k) K w_k, w_k the
+        # wind and (design/paper) the current load D ν_c(ψ_k); the callback adds neither
+        e0, e1, e2 = w0, w1, w2
+        if model != 2:
+            dc = hydro.mv3(D, nuc[0], nuc[1], 0.0)
+            e0, e1, e2 = e0 + dc[0], e1 + dc[1], e2 + dc[2]
+        K = P[P_K:P_K + 9].reshape(3, 3)
+        kb = hydro.mv3(K, e0, e1, e2)
+        xw = hydro.b2n3(c, s, kb[0], kb[1], kb[2])
+        xfrc[hull, 0], xfrc[hull, 1], xfrc[hull, 2] = xw[0], xw[1], 0.0
+        xfrc[hull, 3], xfrc[hull, 4], xfrc[hull, 5] = 0.0, 0.0, xw[2]
+        userdata[U_WIND] = 0.0
+        userdata[U_WIND + 1] = 0.0
+        userdata[U_WIND + 2] = 0.0
+        userdata[U_CUR_CB] = 0.0
+    else:
+        if xfrc.shape[0] > hull:
+            for j in range(6):
+                xfrc[hull, j] = 0.0
+        userdata[U_WIND] = w0
+        userdata[U_WIND + 1] = w1
+        userdata[U_WIND + 2] = w2
+        userdata[U_CUR_CB] = 1.0
     nd, we = hydro.model_terms(model, M, Minv, D, u, v, r, nuc, out[6], out[7], out[8],
                                w0, w1, w2)
     acc = hydro.eta_ddot3(c, s, u, v, r, nd[0], nd[1], nd[2])
@@ -160,18 +261,23 @@ _ZERO3 = np.zeros(3)
 
 
 @njit(cache=True)
-def _open_loop(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, gust, seed, k0, taus,
-               w_exo, states, applied):
-    """Open-loop run: τ_k and w_k held over period k; states[k] = [η, η̇] at t_k."""
+def _open_loop(stepf, mptr, dptr, nsub, qpos, qvel, act, ctrl, udata, xfrc, P, gust, seed, k0,
+               taus, w_exo, states, applied, thrust):
+    """Open-loop run: τ_k and w_k held over period k; states[k] = [η, η̇] at t_k;
+    thrust[k] the thruster signals of ``plant_pre_step_io`` (when it has rows)."""
     sig = np.empty(18)
+    thr = np.zeros(2 * THR_MAX)
     g = gust
     n = taus.shape[0]
     for j in range(n):
         states[j, :3] = qpos[:3]
         states[j, 3:] = qvel[:3]
-        if plant_pre_step(P, g, qpos, qvel, ctrl, udata, taus[j], w_exo[j], sig) != 0:
+        if plant_pre_step_io(P, g, qpos, qvel, act, ctrl, udata, xfrc, taus[j], w_exo[j], sig,
+                             thr) != 0:
             return j, 1, g
         applied[j] = sig[6:9]
+        if thrust.shape[0] > j:
+            thrust[j] = thr
         if stepf(mptr, dptr, nsub) != 0:
             return j + 1, 2, g
         g = plant_post_step(P, g, seed, k0 + j)
@@ -189,6 +295,7 @@ class PlantState:
     qpos: np.ndarray
     qvel: np.ndarray
     gust: float
+    act: np.ndarray | None = None  # thruster lag states (None: none)
 
 
 class Plant:
@@ -202,18 +309,34 @@ class Plant:
         control_period: h (s), a whole multiple of ``plant.timestep``.
         seed: gust noise stream.
         xml_path: an alternative MJCF file with the same named joints, site and motors.
+        actuators: generalised motors (default) or the thrusters of a layout
+            (``ftsmc_mj.actuators``).
+        env_input: ``"xfrc"`` (default): the held environment (wind, and the current load of
+            the design/paper models) is written once per period into the hull's
+            ``xfrc_applied`` (world frame, at the CoM); ``"callback"``: everything is applied
+            by the per-stage callback, the plant before issue 15 (kept for comparison:
+            ``benchmarks/bench_env_xfrc.py``). Loops calling the legacy ``plant_pre_step``
+            always get ``"callback"``.
     """
 
     def __init__(self, *, vessel: VesselParams | None = None, wind: WindParams | None = None,
                  current: CurrentParams | None = None,
                  saturation: SaturationParams | None = None,
                  plant: PlantParams | None = None, control_period: float = 0.001,
-                 seed: int = 0, xml_path: Path | str | None = None) -> None:
+                 seed: int = 0, xml_path: Path | str | None = None,
+                 actuators: ActuatorParams | None = None, env_input: str = "xfrc") -> None:
         self.vessel = vessel or VesselParams()
         self.wind = wind or WindParams()
         self.current = current or CurrentParams()
         self.saturation = saturation or SaturationParams()
         self.params = plant or PlantParams()
+        self.actuators = actuators or ActuatorParams()
+        if not isinstance(self.actuators, ActuatorParams):
+            raise ConfigError("actuators", "must be an ActuatorParams section", actuators)
+        if env_input not in ENV_INPUTS:
+            raise ConfigError("env_input", f"must be one of {', '.join(ENV_INPUTS)}",
+                              env_input)
+        self.env_input = env_input
         self.seed = int(seed)
         n_sub = control_period / self.params.timestep
         self.n_sub = int(round(n_sub))
@@ -224,8 +347,21 @@ class Plant:
 
         native.install_callback()
         self._step = native.step_function()
+        self.K = hydro.mass_shaping(self.vessel.M_array, self.vessel.M_rb_diag)
+        if self.actuators.kind == "thrusters":
+            self.thrusters = _thr.layout(self.actuators.layout)
+            self.B = _thr.config_matrix(self.thrusters)
+            self.B_pinv = _thr.pseudo_inverse(self.B)
+        else:
+            self.thrusters = ()
+            self.B = np.eye(3)
+            self.B_pinv = np.eye(3)
         spec = mujoco.MjSpec.from_file(str(_resolve_xml(xml_path)))
         spec.nuserdata = N_USER  # the size of plant_layout.USERDATA, not a literal in the XML
+        if self.thrusters:
+            for name in ("tau_X", "tau_Y", "tau_N"):
+                spec.delete(spec.actuator(name))
+            _thr.add_to_spec(spec, self.thrusters, self.K, CTRL_SCALE)
         self.model = spec.compile()
         self.model.opt.timestep = self.params.timestep
         self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
@@ -234,8 +370,11 @@ class Plant:
         self._qpos = self.data.qpos
         self._qvel = self.data.qvel
         self._ctrl = self.data.ctrl
+        self._act = self.data.act
+        self._xfrc = self.data.xfrc_applied
         self.P = self.pack()
         self._sig = np.zeros(18)
+        self._thr = np.zeros(2 * THR_MAX)
         self.gust = 0.0
         self.k = 0
         self.reset()
@@ -253,8 +392,12 @@ class Plant:
         m.body_mass[body] = ves.mass
         m.body_inertia[body] = [max(ves.Iz_rb, 1.0), max(ves.Iz_rb, 1.0), ves.Iz_rb]
         mujoco.mj_setConst(m, self.data)
-        K = hydro.mass_shaping(ves.M_array, ves.M_rb_diag)
-        self.K = K
+        self.hull = body
+        if self.thrusters:
+            if m.nu != len(self.thrusters) or m.na != len(self.thrusters):
+                raise ValueError("the vessel model must have no motors besides the thrusters")
+            return
+        K = self.K
         lo, hi = self.saturation.bounds()
         for i, tau_name in enumerate(("tau_X", "tau_Y", "tau_N")):
             a = m.actuator(tau_name).id
@@ -289,6 +432,16 @@ class Plant:
         P[P_CUR_V] = c.speed if c.enabled else 0.0
         P[P_CUR_DIR] = c.direction
         P[P_H] = self.h
+        P[P_ENV_XFRC] = 1.0 if self.env_input == "xfrc" else 0.0
+        P[P_HULL] = self.hull
+        P[P_K:P_K + 9] = self.K.ravel()
+        n = len(self.thrusters)
+        P[P_N_THR] = n
+        if n:
+            P[P_BPINV:P_BPINV + 3 * n] = self.B_pinv.ravel()
+            P[P_BCOL:P_BCOL + 3 * n] = self.B.T.ravel()
+            P[P_THR_LO:P_THR_LO + n] = [t.f_min for t in self.thrusters]
+            P[P_THR_HI:P_THR_HI + n] = [t.f_max for t in self.thrusters]
         # the callback's view of the same numbers (plant_layout.USERDATA)
         u = self.data.userdata
         U = plant_layout.USERDATA
@@ -302,6 +455,7 @@ class Plant:
         u[U["mass"]] = ves.mass
         u[U["enabled"]] = 1.0
         u[U.slice("wind")] = 0.0
+        u[U["cur_cb"]] = 1.0
         return P
 
     # ----------------------------------------------------------------- state
@@ -346,11 +500,27 @@ class Plant:
 
     @property
     def tau(self) -> np.ndarray:
-        """τ applied by the motors over the last period (body frame; N, N, N·m), after clipping.
+        """τ applied by the actuators at MuJoCo's last evaluation (body frame; N, N, N·m),
+        after clipping: the motors' force, or B f of the thrusters' (``thrust``).
 
         Read from MuJoCo's ``actuator_force`` (× CTRL_SCALE), not recomputed.
         """
+        if self.thrusters:
+            return self.B @ self.thrust
         return self.data.actuator_force[:3] * CTRL_SCALE
+
+    @property
+    def thrust(self) -> np.ndarray:
+        """Each thruster's delivered thrust f_i (N) at MuJoCo's last evaluation (empty with the
+        generalised motors), from ``actuator_force``."""
+        return self.data.actuator_force[:len(self.thrusters)] * CTRL_SCALE
+
+    @property
+    def thruster_signals(self) -> dict[str, np.ndarray]:
+        """At the start of the last period: each thruster's command after its clip and its
+        delivered thrust (N)."""
+        n = len(self.thrusters)
+        return {"command": self._thr[:n].copy(), "thrust": self._thr[THR_MAX:THR_MAX + n].copy()}
 
     @property
     def signals(self) -> dict[str, np.ndarray]:
@@ -368,7 +538,7 @@ class Plant:
 
     def get_state(self) -> PlantState:
         return PlantState(self.k, float(self.data.time), self._qpos.copy(), self._qvel.copy(),
-                          self.gust)
+                          self.gust, self._act.copy() if self._act.size else None)
 
     def set_state(self, st: PlantState) -> None:
         self._qpos[:] = st.qpos
@@ -376,6 +546,8 @@ class Plant:
         self.data.time = st.time
         self.gust = st.gust
         self.k = st.k
+        if st.act is not None:
+            self._act[:] = st.act
         mujoco.mj_forward(self.model, self.data)
 
     # ----------------------------------------------------------------- stepping
@@ -386,8 +558,9 @@ class Plant:
         or NaN/inf, and ``SimulationError`` on any MuJoCo warning or non-finite state.
         """
         cmd = check_finite_array("tau_cmd", tau_cmd, (3,))
-        if plant_pre_step(self.P, self.gust, self._qpos, self._qvel, self._ctrl,
-                          self.data.userdata, cmd, _ZERO3, self._sig) != 0:
+        if plant_pre_step_io(self.P, self.gust, self._qpos, self._qvel, self._act, self._ctrl,
+                             self.data.userdata, self._xfrc, cmd, _ZERO3, self._sig,
+                             self._thr) != 0:
             raise SimulationError(f"tau_cmd {cmd.tolist()} exceeds the plant's control range "
                                   f"(|τ| ≤ {MAX_CTRL * CTRL_SCALE:.3g})", self.k, self.t)
         nwarn = self._step(self.model._address, self.data._address, self.n_sub)
@@ -399,14 +572,18 @@ class Plant:
         if not (np.all(np.isfinite(self._qpos)) and np.all(np.isfinite(self._qvel))):
             raise SimulationError(f"state not finite at t = {self.t:.6g} s", self.k, self.t)
 
-    def run_open_loop(self, taus, w=None) -> tuple[np.ndarray, np.ndarray]:
+    def run_open_loop(self, taus, w=None, thrust: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
         """Apply τ_k (and an extra exogenous body-frame force w_k) over successive periods.
 
         Args:
             taus: (N, 3) commands (body frame; N, N, N·m), one per control period.
             w: optional (N, 3) extra environmental force (body frame), added to the wind model.
+            thrust: optional (N, 2 THR_MAX) array receiving the thruster signals at each t_k
+                (commands 0:n, delivered THR_MAX:THR_MAX+n; N).
         Returns:
-            states (N+1, 6): [η, η̇] at t_0 … t_N; applied (N, 3): τ after the limits.
+            states (N+1, 6): [η, η̇] at t_0 … t_N; applied (N, 3): τ at t_k after the limits
+            (with thrusters: B f of the delivered thrusts).
         """
         taus = np.ascontiguousarray(taus, dtype=float)
         if taus.ndim != 2 or taus.shape[1] != 3 or not np.all(np.isfinite(taus)):
@@ -417,10 +594,15 @@ class Plant:
         n = taus.shape[0]
         states = np.zeros((n + 1, 6))
         applied = np.zeros((n, 3))
+        if thrust is None:
+            thrust = np.zeros((0, 2 * THR_MAX))
+        elif thrust.shape != (n, 2 * THR_MAX) or thrust.dtype != np.float64:
+            raise ConfigError("thrust", f"must be a float array of shape ({n}, {2 * THR_MAX})",
+                              thrust.shape)
         done, status, self.gust = _open_loop(
             self._step, self.model._address, self.data._address, self.n_sub, self._qpos,
-            self._qvel, self._ctrl, self.data.userdata, self.P, self.gust, np.uint64(self.seed),
-            self.k, taus, w, states, applied)
+            self._qvel, self._act, self._ctrl, self.data.userdata, self._xfrc, self.P,
+            self.gust, np.uint64(self.seed), self.k, taus, w, states, applied, thrust)
         self.k += done
         if status == 1:
             raise SimulationError("tau_cmd beyond the plant's control range", self.k, self.t)

@@ -43,6 +43,7 @@ class Layout:
         return slice(o, o + self.length[name])
 
 
+THR_MAX = 8  # most thrusters of a layout (actuators.THR_MAX)
 FT_MAGIC = 314159.0  # userdata[magic]: the callback acts only on ftsmc-mj data
 
 #: mjData.userdata, read by _native/passive.c at every RK4 stage.
@@ -57,6 +58,7 @@ USERDATA = Layout("userdata", (
     ("mass", 1),        # rigid-body mass m (kg)
     ("enabled", 1),     # 1 = callback acts, 0 = MuJoCo alone (benchmarks)
     ("wind", 3),        # environment force held over the period (body frame; N, N, N·m)
+    ("cur_cb", 1),      # design/paper: 1 = current load D ν_c in the callback, 0 = in xfrc
 ))
 
 #: Plant.P, read by the numba kernels of plant.py.
@@ -65,6 +67,12 @@ PACKED = Layout("P", (
     ("wind_on", 1), ("wind_v", 1), ("wind_dir", 1), ("gust_on", 1), ("gust_sig", 1),
     ("gust_t", 1), ("af", 1), ("al", 1), ("len", 1), ("cdt", 1), ("cdlb", 1), ("cdls", 1),
     ("delta", 1), ("sl", 1), ("rho", 1), ("cur_v", 1), ("cur_dir", 1), ("h", 1),
+    # environment through xfrc_applied (1) or all in the callback (0); the hull's body id
+    ("env_xfrc", 1), ("hull", 1), ("K", 9),
+    # thrusters: count (0 = the generalised motors), B⁺ (n × 3, row major), the columns of B
+    # (b_i at 3 i), and each thruster's [f_min, f_max] (N); THR_MAX = actuators.THR_MAX
+    ("n_thr", 1), ("Bpinv", 3 * THR_MAX), ("bcol", 3 * THR_MAX), ("thr_lo", THR_MAX),
+    ("thr_hi", THR_MAX),
 ))
 
 

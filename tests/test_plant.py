@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ftsmc_mj import config, hydro, sim
+from ftsmc_mj import config, hydro, plant_layout, sim
 from ftsmc_mj.params import CurrentParams, PlantParams, SaturationParams, WindParams
 from ftsmc_mj.plant import CTRL_SCALE, Plant
 from ftsmc_mj.plant_layout import PACKED
@@ -41,22 +41,63 @@ def reference_ivp(model: str, eta0, nu0, taus, ws, h, cur=(0.771, math.pi / 12))
     return x
 
 
-@pytest.mark.parametrize("model", ["design", "paper", "physical"])
-@pytest.mark.parametrize("moving", [False, True])
-def test_mujoco_matches_solve_ivp(model, moving):
-    """60 s of random piecewise-constant τ and w, ψ turning > 1 rad, RK4 at h = 1 ms:
-    max position error ≤ 1 mm and heading error ≤ 1e-6 rad (measured ≤ 3e-11 m, ≤ 1e-13 rad)."""
+def reference_ivp_held(model: str, eta0, nu0, tau_seg, w_seg, h, seg=SEG,
+                       cur=(0.771, math.pi / 12)):
+    """The same ODE with the environment sampled and held as ``env_input="xfrc"`` does:
+    over each control period [t_k, t_k + h) the environmental force w_k (+ the current load
+    D ν_c(ψ_k) in the design/paper models) enters as the NED acceleration
+    a_k = R(ψ_k) M⁻¹ w_k, constant in NED (xfrc_applied is a world-frame force on a body
+    whose M_RB = diag(m, m, I_z) commutes with R), i.e. ν̇ += R(ψ)ᵀ a_k. DOP853, tol 1e-12,
+    one solve per control period."""
+    pl = Plant(wind=NO_WIND)
+    P = pl.P
+    M, Minv, D = (P[PACKED.slice(f)].reshape(3, 3) for f in ("M", "Minv", "D"))
+    mid = hydro.MODEL_ID[model]
+    cur_in = cur if model == "physical" else (0.0, 0.0)  # design/paper: held instead
+
+    def rhs(t, x, tau, a):
+        psi, nu = x[2], x[3:]
+        nd = hydro.model_nu_dot(mid, M, Minv, D, nu, psi, tau, np.zeros(3), *cur_in)
+        return np.concatenate([hydro.body_to_ned(psi, nu),
+                               nd + hydro.ned_to_body(psi, a)])
+
+    x = np.concatenate([eta0, nu0])
+    n_per_seg = int(round(seg / h))
+    for k in range(len(tau_seg) * n_per_seg):
+        i = k // n_per_seg
+        psi = x[2]
+        w = w_seg[i].copy()
+        if model != "physical":
+            w += D @ hydro.current_body(cur[0], cur[1], psi)
+        a = hydro.body_to_ned(psi, Minv @ w)
+        x = solve_ivp(rhs, (k * h, (k + 1) * h), x, method="DOP853", rtol=1e-12,
+                      atol=1e-12, args=(tau_seg[i], a)).y[:, -1]
+    return x
+
+
+def _random_segments(model, moving, n_seg):
     rng = np.random.default_rng(10 * hydro.MODEL_ID[model] + int(moving))
-    pl = Plant(plant=PlantParams(model=model), wind=NO_WIND,
-               current=CurrentParams(speed=0.771, direction=math.pi / 12))
     eta0 = np.array([3.0, -2.0, 0.3])
     nu0 = np.array([1.5, -0.4, 0.004]) if moving else np.zeros(3)
-    pl.reset(eta0, hydro.body_to_ned(eta0[2], nu0))
-    n_seg = int(T_END / SEG)
-    n_per = int(round(SEG / pl.h))
     tau_seg = rng.uniform(-1, 1, (n_seg, 3)) * [3e7, 2e7, 1e10]
     tau_seg[:, 2] = rng.uniform(0.3e9, 0.6e9, n_seg)  # one sense: ψ turns by a few rad
     w_seg = rng.uniform(-1, 1, (n_seg, 3)) * [2e5, 2e5, 5e6]
+    return eta0, nu0, tau_seg, w_seg
+
+
+@pytest.mark.parametrize("model", ["design", "paper", "physical"])
+@pytest.mark.parametrize("moving", [False, True])
+def test_mujoco_matches_solve_ivp(model, moving):
+    """All in the per-stage callback (``env_input="callback"``): 60 s of random
+    piecewise-constant τ and w, ψ turning > 1 rad, RK4 at h = 1 ms, against the continuous
+    ODE: max position error ≤ 1 mm and heading error ≤ 1e-6 rad (measured ≤ 3e-11 m,
+    ≤ 1e-13 rad)."""
+    pl = Plant(plant=PlantParams(model=model), wind=NO_WIND, env_input="callback",
+               current=CurrentParams(speed=0.771, direction=math.pi / 12))
+    n_seg = int(T_END / SEG)
+    eta0, nu0, tau_seg, w_seg = _random_segments(model, moving, n_seg)
+    pl.reset(eta0, hydro.body_to_ned(eta0[2], nu0))
+    n_per = int(round(SEG / pl.h))
     taus = np.repeat(tau_seg, n_per, axis=0)
     ws = np.repeat(w_seg, n_per, axis=0)
     states, applied = pl.run_open_loop(taus, ws)
@@ -68,6 +109,58 @@ def test_mujoco_matches_solve_ivp(model, moving):
     assert pos_err <= 1e-3, pos_err
     assert psi_err <= 1e-6, psi_err
     assert np.array_equal(applied, taus)  # no saturation configured: τ passes unchanged
+
+
+@pytest.mark.parametrize("model", ["design", "paper", "physical"])
+def test_mujoco_with_xfrc_environment_matches_held_reference(model):
+    """The default ``env_input="xfrc"``: the same random τ and w (moving start), the held
+    environment through ``xfrc_applied`` against ``reference_ivp_held``; control period
+    50 ms (50 RK4 steps of 1 ms under each hold, 1 200 holds in 60 s, so that the reference
+    stays cheap): ≤ 1 mm and ≤ 1e-6 rad, as the callback test."""
+    h = 0.05
+    pl = Plant(plant=PlantParams(model=model), wind=NO_WIND, control_period=h,
+               current=CurrentParams(speed=0.771, direction=math.pi / 12))
+    n_seg = int(T_END / SEG)
+    eta0, nu0, tau_seg, w_seg = _random_segments(model, True, n_seg)
+    pl.reset(eta0, hydro.body_to_ned(eta0[2], nu0))
+    n_per = int(round(SEG / h))
+    states, _ = pl.run_open_loop(np.repeat(tau_seg, n_per, axis=0),
+                                 np.repeat(w_seg, n_per, axis=0))
+    x = reference_ivp_held(model, eta0, nu0, tau_seg, w_seg, h)
+    final = states[-1]
+    assert abs(final[2] - eta0[2]) > 1.0
+    pos_err = np.abs(final[:2] - x[:2]).max()
+    psi_err = abs(final[2] - x[2])
+    assert pos_err <= 1e-3, pos_err
+    assert psi_err <= 1e-6, psi_err
+
+
+@pytest.mark.parametrize("model", ["design", "paper", "physical"])
+def test_xfrc_applied_holds_the_logged_environment(model):
+    """After a step, the hull's ``xfrc_applied`` is R(ψ_k) K w with w the logged
+    environment at t_k: w_env (wind + current load) for design/paper, the wind for physical
+    (whose current acts through the relative velocity, per stage); the callback then adds
+    neither. ``env_input="callback"`` leaves xfrc_applied zero."""
+    kw = dict(plant=PlantParams(model=model), wind=WindParams(gust_sigma=2.0), seed=3)
+    pl = Plant(**kw)
+    pl.reset((1.0, 2.0, 0.8), (0.5, -0.2, 0.003))
+    for _ in range(5):
+        psi = pl.eta[2]
+        pl.step([1e6, -2e6, 1e8])
+        sig = pl.signals
+        w = sig["wind"] if model == "physical" else sig["w_env"]
+        c, s = math.cos(psi), math.sin(psi)
+        kw_ = pl.K @ w
+        want = [c * kw_[0] - s * kw_[1], s * kw_[0] + c * kw_[1], 0.0, 0.0, 0.0, kw_[2]]
+        got = pl.data.xfrc_applied[pl.model.body("hull").id]
+        assert np.allclose(got, want, rtol=1e-12, atol=0.0), (got, want)
+        assert abs(got[0]) + abs(got[1]) > 1e3
+    assert not np.any(pl.data.userdata[plant_layout.USERDATA.slice("wind")])
+    cb = Plant(env_input="callback", **kw)
+    cb.step([1e6, -2e6, 1e8])
+    assert not np.any(cb.data.xfrc_applied)
+    assert np.array_equal(cb.data.userdata[plant_layout.USERDATA.slice("wind")],
+                          cb.signals["wind"])
 
 
 def test_surge_force_at_heading_east_moves_east():

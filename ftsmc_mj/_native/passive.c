@@ -51,8 +51,11 @@ void ftsmc_passive(const mjModel* m, mjData* d) {
     matvec(M, nudc, t2);
     for (int i = 0; i < 3; i++) h[i] = -Cn[i] - t1[i] + t2[i] + p[FT_U_WIND + i];
   } else {
-    /* design, paper: h = -D nu + D nu_c + wind  (current load D nu_c) */
-    const double dn[3] = {nuc[0] - nu[0], nuc[1] - nu[1], -nu[2]};
+    /* design, paper: h = -D nu + D nu_c + wind  (current load D nu_c; wind 0 when it goes
+       through xfrc_applied) */
+    /* the current load D nu_c here, or (cur_cb = 0) held in xfrc_applied by plant.py */
+    const int cb = p[FT_U_CUR_CB] != 0.0;
+    const double dn[3] = {(cb ? nuc[0] : 0.0) - nu[0], (cb ? nuc[1] : 0.0) - nu[1], -nu[2]};
     matvec(D, dn, h);
     for (int i = 0; i < 3; i++) h[i] += p[FT_U_WIND + i];
   }
