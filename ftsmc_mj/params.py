@@ -254,3 +254,61 @@ class ActuatorParams:
     def __post_init__(self) -> None:
         check_choice("actuators.kind", self.kind, ACTUATOR_KINDS)
         check_choice("actuators.layout", self.layout, THRUSTER_LAYOUTS)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorParams:
+    """What the controller measures instead of the true η, η̇ (``ftsmc_mj.sensors``).
+
+    Off by default (the controller sees the exact state, as in the paper). When on, each
+    channel is sampled every 1/rate s (held in between), with white noise of std ``*_sigma``
+    and a bias that random-walks with ``*_bias_walk`` per √s (0 = no bias).
+
+    Attributes:
+        enabled: measure at all.
+        position_sigma: GNSS north/east noise per axis (m). Default 3.7 m: the GPS SPS
+            Performance Standard (4th ed., 2008) global average ≤ 9 m horizontal (95 %),
+            σ = 9 / 2.448 per axis for a circular normal error.
+        position_bias_walk: GNSS bias random walk (m/√s). Default 0.
+        position_rate: GNSS output rate (Hz). Default 1 Hz (our choice; receivers give
+            1–10 Hz).
+        heading_sigma: gyrocompass noise (rad). Default 0.25°: IMO A.424(XI) §4.1.2, RMS of
+            readings about the settle point ≤ 0.25° sec(latitude) (at the equator).
+        heading_bias_walk: heading bias random walk (rad/√s). Default 0 (A.424's settle
+            point error, ≤ 0.75° sec(latitude), is a slow bias: model it here if wanted).
+        heading_rate: gyrocompass output rate (Hz). Default 10 Hz (a digital heading output
+            of at least 10 readings per second, ISO 16328 §6.11.2).
+        velocity_sigma: GNSS velocity (ṅ, ė) noise per axis (m/s). Default 0.05 m/s (our
+            assumption, a typical receiver's Doppler velocity figure; no standard states one).
+        velocity_rate: its rate (Hz). Default 1 Hz, with the position.
+        yaw_rate_sigma: rate-gyro noise on r (rad/s). Default 0.01°/s (our assumption).
+        yaw_rate_rate: its rate (Hz). Default 10 Hz, with the heading.
+        seed_offset: the sensors' noise streams are drawn from (seed, seed_offset, channel)
+            so that they never share numbers with the gusts; change it to redraw the noise
+            alone.
+    """
+
+    enabled: bool = False
+    position_sigma: float = 9.0 / 2.448
+    position_bias_walk: float = 0.0
+    position_rate: float = 1.0
+    heading_sigma: float = math.radians(0.25)
+    heading_bias_walk: float = 0.0
+    heading_rate: float = 10.0
+    velocity_sigma: float = 0.05
+    velocity_rate: float = 1.0
+    yaw_rate_sigma: float = math.radians(0.01)
+    yaw_rate_rate: float = 10.0
+    seed_offset: int = 1
+
+    def __post_init__(self) -> None:
+        check_bool("sensors.enabled", self.enabled)
+        for name, hi in (("position_sigma", 1e3), ("position_bias_walk", 1e2),
+                         ("heading_sigma", 1.0), ("heading_bias_walk", 1.0),
+                         ("velocity_sigma", 1e2), ("yaw_rate_sigma", 1.0)):
+            check_range(f"sensors.{name}", getattr(self, name), 0.0, hi)
+        for name in ("position_rate", "heading_rate", "velocity_rate", "yaw_rate_rate"):
+            check_range(f"sensors.{name}", getattr(self, name), 1e-3, 1e5)
+        from .validation import check_int  # here: the import block above is shared
+
+        check_int("sensors.seed_offset", self.seed_offset, 0, 2**32 - 1)
