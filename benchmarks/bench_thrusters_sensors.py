@@ -5,7 +5,7 @@ Side by side in one run, median of REPS runs of N control steps (h = 1 ms, one R
 each), paper-4.2 (FTSMC, wind with gusts, current):
 
 * ``mj_step`` alone of the thruster model: ``mujoco.mj_step(m, d, nstep=N)`` with the
-  callback on (the same physics) and off (MuJoCo alone);
+  callback on (the same physics) and off (MuJoCo alone); and of the generalised-motor model;
 * the closed loop with the generalised motors, sensors off (the default plant);
 * the closed loop with the tanker's thrusters and the sensors on (GNSS, gyrocompass, velocity
   noise at their default rates).
@@ -33,7 +33,7 @@ from ftsmc_mj.params import ActuatorParams, SensorParams
 from ftsmc_mj.plant import THR_MAX, Plant, plant_post_step, plant_pre_step_io
 from ftsmc_mj.plant_layout import USERDATA
 
-N, REPS = 20000, 7
+N, REPS = 20000, 9
 
 
 @njit(cache=True)
@@ -78,22 +78,27 @@ def make(cfg, actuators, sens):
     return pl, run
 
 
-def median_us(fn) -> float:
-    fn(100)  # compile / warm up
-    ts = []
+def medians_us(fns) -> list[float]:
+    """Median µs per step of each fn, the reps interleaved (fn 1, fn 2, …, fn 1, …) so that
+    the load of this shared machine hits them alike."""
+    for fn in fns:
+        fn(100)  # compile / warm up
+    ts: list[list[float]] = [[] for _ in fns]
     for _ in range(REPS):
-        t = time.perf_counter()
-        fn(N)
-        ts.append((time.perf_counter() - t) / N * 1e6)
-    return statistics.median(ts)
+        for i, fn in enumerate(fns):
+            t = time.perf_counter()
+            fn(N)
+            ts[i].append((time.perf_counter() - t) / N * 1e6)
+    return [statistics.median(t) for t in ts]
 
 
 def main() -> None:
     cfg = config.scenario("paper-4.2")
     thr = ActuatorParams(kind="thrusters", layout="tanker")
     pl_t, run_t = make(cfg, thr, SensorParams(enabled=True))
-    _, run_g = make(cfg, None, SensorParams())
+    pl_g, run_g = make(cfg, None, SensorParams())
     m, d = pl_t.model, pl_t.data
+    mg, dg = pl_g.model, pl_g.data
     on = USERDATA["enabled"]
 
     def bare_cb(n):
@@ -104,12 +109,15 @@ def main() -> None:
         mujoco.mj_step(m, d, nstep=n)
         d.userdata[on] = 1.0
 
-    rows = [("mj_step, thruster model, callback on", median_us(bare_cb)),
-            ("mj_step, thruster model, callback off", median_us(bare)),
-            ("closed loop, generalised motors, sensors off", median_us(run_g)),
-            ("closed loop, tanker thrusters + sensors", median_us(run_t))]
+    def bare_g(n):
+        mujoco.mj_step(mg, dg, nstep=n)
+
+    names = ["mj_step, thruster model, callback on", "mj_step, thruster model, callback off",
+             "closed loop, generalised motors, sensors off",
+             "closed loop, tanker thrusters + sensors", "mj_step, generalised model, callback on"]
+    rows = list(zip(names, medians_us([bare_cb, bare, run_g, run_t, bare_g]), strict=True))
     base = rows[0][1]
-    print(f"µs per control step (median of {REPS} × {N} steps, h = 1 ms, RK4):")
+    print(f"µs per control step (median of {REPS} interleaved × {N} steps, h = 1 ms, RK4):")
     for name, us in rows:
         print(f"  {name:46s} {us:6.2f}  ({us / base:.2f}× mj_step with callback)")
     print(f"  thrusters + sensors / bare mj_step (callback off): {rows[3][1] / rows[1][1]:.2f}×")
