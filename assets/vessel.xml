@@ -7,8 +7,11 @@
     * sets the motors' gear to the columns of K = M_RB M^-1 (times CTRL_SCALE), so that MuJoCo
       applies K tau in the body frame at every integrator stage (the paper's added mass);
     * sets the saturating motors' forcerange per scenario (none in case 4.1, eq. 38 in 4.2);
-    * fills userdata for the per-stage damping / Coriolis / current / wind callback
-      (_native/passive.c); the wind is written there once per control period.
+    * fills userdata for the per-stage damping / Coriolis / current callback
+      (_native/passive.c) and writes the held wind (and current load) into the hull's
+      xfrc_applied once per control period;
+    * with actuators.kind = "thrusters", replaces the three motors by thruster actuators
+      (ftsmc_mj/actuators.py).
   Loaded alone in MuJoCo's viewer it is a plain 6.3e7 kg rigid body.
 -->
 <mujoco model="ftsmc_vessel">

@@ -297,3 +297,25 @@ def test_sync_hands_k_and_gust_back_to_the_plant():
         b.step(tau)
     assert a.gust != 0.0 and b.k == a.k == 100
     assert b.gust == a.gust and np.array_equal(b.data.qpos, a.data.qpos)
+
+
+def test_callback_env_input_is_the_legacy_path_bit_for_bit():
+    """``plant_pre_step_io`` with ``env_input="callback"`` (and ``Plant.step``) equals the
+    legacy ``plant_pre_step`` that ``sim`` calls, wind with gusts and current on."""
+    from ftsmc_mj.plant import plant_post_step, plant_pre_step
+
+    kw = dict(wind=WindParams(gust_sigma=2.0), seed=9, plant=PlantParams(model="physical"))
+    a = Plant(env_input="callback", **kw)
+    b = Plant(**kw)  # default xfrc, but driven through the legacy signature below
+    rng = np.random.default_rng(1)
+    out = np.zeros(18)
+    g = 0.0
+    for k in range(300):
+        tau = rng.uniform(-1, 1, 3) * [3e7, 2e7, 1e10]
+        a.step(tau)
+        assert plant_pre_step(b.P, g, b.data.qpos, b.data.qvel, b.data.ctrl, b.data.userdata,
+                              tau, np.zeros(3), out) == 0
+        b._step(b.model._address, b.data._address, b.n_sub)
+        g = plant_post_step(b.P, g, np.uint64(b.seed), k)
+    assert np.array_equal(a.data.qpos, b.data.qpos) and np.array_equal(a.data.qvel, b.data.qvel)
+    assert a.gust == g and not np.any(b.data.xfrc_applied)
