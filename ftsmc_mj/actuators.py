@@ -55,25 +55,26 @@ class Thruster:
 
 
 _SUPPLY_L = 76.2
-# PythonVehicleSimulator supply.py (Fossen 2021, App. D / §11.2): bow tunnel thrusters #1, #2
-# at x = 30 m and 22 m, main propellers #3 (starboard) and #4 (port) with lever arms ∓L/2 in
-# the T matrix (±38.1 m: larger than the half-beam, kept as published; their x = −0.45 L
-# only places them for drawing, a longitudinal thrust has no x lever); thrust K |n| n with
-# K = 2.4 (tunnel) and 17.6 (mains), n_max = 250 and 160 rpm → 150 kN and 450.56 kN;
-# rpm time constant T_n = 1 s, used here as the thrust time constant. supply.py is symmetric
-# ahead/astern; the mains' astern thrust is ASTERN_MAIN of ahead: our assumption (a
-# fixed-pitch propeller designed for ahead delivers less astern; supply.py gives no figure),
-# the tunnel thrusters stay symmetric (symmetric tunnel thrusters, as in supply.py).
+# PythonVehicleSimulator vehicles/supply.py (commit c717e07; Fossen 2021, App. D / §11.2):
+# tunnel thrusters #1, #2 in the bow at x = 30, 22 m and #3, #4 in the stern at x = −22,
+# −30 m; main propellers #5 (starboard) and #6 (port) with lever arms ∓8 m in the T matrix
+# (y = ±8 m; their x = −0.45 L only places them for drawing, a longitudinal thrust has no x
+# lever); thrust K |n| n with K = 3.2 (tunnel) and 31.2 (mains), n_max = 250 and 160 rpm
+# → 200 kN and 798.72 kN; rpm time constant T_n = 1 s, used here as the thrust time
+# constant. supply.py is symmetric ahead/astern; the mains' astern thrust is ASTERN_MAIN of
+# ahead: our assumption (a fixed-pitch propeller designed for ahead delivers less astern;
+# supply.py gives no figure); the tunnel thrusters stay symmetric, as in supply.py.
 ASTERN_MAIN = 0.7
-_F_TUNNEL = 2.4 * 250.0**2
-_F_MAIN = 17.6 * 160.0**2
+_F_TUNNEL = 3.2 * 250.0**2
+_F_MAIN = 31.2 * 160.0**2
+_XM = -0.45 * _SUPPLY_L
 SUPPLY = (
     Thruster("bow1", 30.0, 0.0, 0.5 * math.pi, _F_TUNNEL, -_F_TUNNEL, 1.0),
     Thruster("bow2", 22.0, 0.0, 0.5 * math.pi, _F_TUNNEL, -_F_TUNNEL, 1.0),
-    Thruster("main_stbd", -0.45 * _SUPPLY_L, 0.5 * _SUPPLY_L, 0.0, _F_MAIN,
-             -ASTERN_MAIN * _F_MAIN, 1.0),
-    Thruster("main_port", -0.45 * _SUPPLY_L, -0.5 * _SUPPLY_L, 0.0, _F_MAIN,
-             -ASTERN_MAIN * _F_MAIN, 1.0),
+    Thruster("stern1", -22.0, 0.0, 0.5 * math.pi, _F_TUNNEL, -_F_TUNNEL, 1.0),
+    Thruster("stern2", -30.0, 0.0, 0.5 * math.pi, _F_TUNNEL, -_F_TUNNEL, 1.0),
+    Thruster("main_stbd", _XM, 8.0, 0.0, _F_MAIN, -ASTERN_MAIN * _F_MAIN, 1.0),
+    Thruster("main_port", _XM, -8.0, 0.0, _F_MAIN, -ASTERN_MAIN * _F_MAIN, 1.0),
 )
 
 # The paper's tanker (L = 185 m): one main propeller at the stern and a bow and a stern tunnel
