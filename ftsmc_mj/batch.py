@@ -38,17 +38,16 @@ import signal
 import threading
 import time as _time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import mujoco
 import numba
 import numpy as np
 from mujoco.batch import Batch
 from mujoco.batch import SimulationError as BatchError
-from numba import njit, prange
 
-from . import native, sim
+from . import native, registry, sim
 from .config import Config
-from .controller import B_SIZE, F_SIZE
 from .validation import ConfigError
 
 # OpenMP threads that spin after a prange pass take the cores from MuJoCo's batch threads:
@@ -60,55 +59,6 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 # the MjModel fields Plant sets per configuration: a batch shares one model when they agree
 _MODEL_FIELDS = ("body_mass", "body_inertia", "actuator_gear", "actuator_forcelimited",
                  "actuator_forcerange")
-
-
-def _pre_impl(k, idx, h, qpos, qvel, ctrl, udata, P, env, kinds, CP, cst, RP, rec, roff, rrows,
-              rev, last, acc, wk, status, done):
-    for j in prange(idx.shape[0]):
-        i = idx[j]
-        st = sim.step_pre(k, h[i], qpos[i], qvel[i], ctrl[i], udata[i], P[i], env[i, 0],
-                          kinds[i], CP[i], cst[i], RP[i], rec[roff[i]:roff[i] + rrows[i]],
-                          rev[i], last[i], acc[i], wk[i])
-        if st != sim.STATUS_OK:
-            status[i] = st
-            done[i] = k
-
-
-def _post_impl(k, idx, P, env, seeds, qpos, qvel, warn, status, done):
-    for j in prange(idx.shape[0]):
-        i = idx[j]
-        done[i] = k + 1
-        nw = 0
-        for w in range(warn.shape[1]):
-            nw += warn[i, w, 1]
-        if nw != 0:
-            status[i] = sim.STATUS_WARNING
-            continue
-        st = sim.step_post(k, P[i], env[i], seeds[i], qpos[i], qvel[i])
-        if st != sim.STATUS_OK:
-            status[i] = st
-
-
-def _many_impl(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seeds, kinds, CP, cst,
-               RP, h, k0, nsteps, rec, roff, rrows, rev, last, acc, done, status):
-    for j in prange(mptr.shape[0]):
-        i = np.int64(j)  # typed-List indices are signed; numba's prange index may not be
-        if nsteps[i] <= 0:
-            continue
-        d, st = sim._run_chunk(stepf, mptr[i], dptr[i], nsub, qpos[i], qvel[i], ctrl[i],
-                               udata[i], P[i], env[i], seeds[i], kinds[i], CP[i], cst[i], RP[i],
-                               h[i], k0[i], nsteps[i], rec[roff[i]:roff[i] + rrows[i]], rev[i],
-                               last[i], acc[i])
-        done[i] = k0[i] + d
-        status[i] = st
-
-
-# One compiled version each (parallel; numba.set_num_threads picks 1 or more threads): numba
-# keys its cache by the Python function, so a serial and a parallel njit of the same
-# function would load each other's machine code (seen here: "2 threads" ran on one).
-_many = njit(cache=True, nogil=True, parallel=True)(_many_impl)
-_pre = njit(cache=True, nogil=True, parallel=True)(_pre_impl)
-_post = njit(cache=True, nogil=True, parallel=True)(_post_impl)
 
 
 def _models_agree(models: Sequence[mujoco.MjModel]) -> bool:
@@ -134,24 +84,34 @@ class BatchRun:
             steps per control period (``control_period / plant.timestep``).
         nthread: threads (0: all cores numba sees).
         engine: ``"threads"`` (default) or ``"mujoco.batch"`` (module docstring).
+        controllers: optional controller objects, one per configuration (None entries: the
+            one the configuration names); each must be a compiled controller.
 
     Memory: every recorded row of every run is held (``Config.record_stride`` rows of 46
     float64 each; ``rows_bytes(cfg)`` gives one run's share) plus ~0.6 MB per hull.
     """
 
     def __init__(self, cfgs: Sequence[Config], nthread: int = 1,
-                 engine: str = "threads") -> None:
+                 engine: str = "threads", controllers: Sequence[Any] | None = None) -> None:
         if len(cfgs) == 0:
             raise ConfigError("batch", "needs at least one configuration", 0)
         if isinstance(nthread, bool) or not isinstance(nthread, numbers.Integral) or \
                 not 0 <= nthread <= 1024:
             raise ConfigError("nthread", "must be an integer in [0, 1024] (0: all cores)",
                               nthread)
+        if controllers is not None and len(controllers) != len(cfgs):
+            raise ConfigError("controllers", "needs one entry per configuration",
+                              len(controllers))
         if engine not in ENGINES:
             raise ConfigError("engine", f"must be one of {', '.join(ENGINES)}", engine)
         self.engine = engine
         self.cfgs = list(cfgs)
-        self.sims = sims = [sim.Simulation(c) for c in self.cfgs]
+        self.sims = sims = [sim.Simulation(c, ctl) for c, ctl in
+                            zip(self.cfgs, controllers or [None] * len(self.cfgs))]
+        py = [s.name for s in sims if not s.compiled]
+        if py:
+            raise ConfigError("controller", "a batch runs compiled controllers only (Python "
+                              f"ones run with sim.run): {', '.join(sorted(set(py)))}")
         nsub = {s.plant.n_sub for s in sims}
         if len(nsub) != 1:
             raise ConfigError("control_period", "must give the same number of MuJoCo steps "
@@ -160,12 +120,16 @@ class BatchRun:
         self.n = n = len(sims)
         self.nthread = int(nthread) or (numba.config.NUMBA_NUM_THREADS or 1)
         self.P = np.array([s.plant.P for s in sims])
-        self.kinds = np.array([s.controller.kind for s in sims], dtype=np.int64)
-        self.names = [s.controller.name for s in sims]
-        self.CP = np.zeros((n, max(F_SIZE, B_SIZE)))
+        # one generated loop dispatching over every kernel of the batch
+        self.loop, kinds = registry.loop_for([s.spec for s in sims])
+        self.kinds = np.array([kinds[s.spec.name] for s in sims], dtype=np.int64)
+        self.names = [s.name for s in sims]
+        self.CP = np.zeros((n, max(len(s.controller.P) for s in sims)))
+        self.nst = np.array([len(s.controller.state) for s in sims], dtype=np.int64)
+        self.cst = np.zeros((n, max(1, int(self.nst.max()))))
         for i, s in enumerate(sims):
             self.CP[i, :len(s.controller.P)] = s.controller.P
-        self.cst = np.array([s.controller.state for s in sims])
+            self.cst[i, :len(s.controller.state)] = s.controller.state
         self.RP = np.array([c.reference.packed() for c in self.cfgs])
         self.h = np.array([s.h for s in sims])
         self.seeds = np.array([s.plant.seed for s in sims], dtype=np.uint64)
@@ -256,17 +220,18 @@ class BatchRun:
                 if not left.any():
                     break
                 k0 = self.done.copy()
-                _many(step, self.mptr, self.dptr, self.nsub, self.qpos, self.qvel, self.ctrl,
-                     self.udata, self.P, self.env, self.seeds, self.kinds, self.CP, self.cst,
-                     self.RP, self.h, k0, np.minimum(left, chunk), self.rec, self.roff,
-                     self.rrows, self.rev, self.last, self.acc, self.done, self.status)
+                self.loop._many(step, self.mptr, self.dptr, self.nsub, self.qpos, self.qvel,
+                                self.ctrl, self.udata, self.P, self.env, self.seeds,
+                                self.kinds, self.CP, self.cst, self.nst, self.RP, self.h, k0,
+                                np.minimum(left, chunk), self.rec, self.roff, self.rrows,
+                                self.rev, self.last, self.acc, self.done, self.status)
                 if progress is not None:
                     progress(self._progress_steps(), total)
         finally:
             numba.set_parallel_chunksize(old)
 
     def _run_batch(self, progress) -> None:
-        pre, post = _pre, _post
+        pre, post = self.loop._pre, self.loop._post
         b, warn = self.b, self.b.warning
         idx = np.flatnonzero(self.n_steps > 0)
         k = 0
@@ -287,7 +252,7 @@ class BatchRun:
     def _lockstep(self, pre, post, b, warn, idx, k, stop, progress) -> None:
         while idx.size and not stop:
             pre(k, idx, self.h, self.qpos, self.qvel, self.ctrl, self.udata, self.P,
-                self.env, self.kinds, self.CP, self.cst, self.RP, self.rec, self.roff,
+                self.env, self.kinds, self.CP, self.cst, self.nst, self.RP, self.rec, self.roff,
                 self.rrows, self.rev, self.last, self.acc, self.wk, self.status, self.done)
             if self.status[idx].any():
                 idx = idx[self.status[idx] == sim.STATUS_OK]
@@ -332,7 +297,7 @@ class BatchRun:
                 detail = self.errors[i] if i in self.errors else str(self._warnings(i))
             message = sim.stop_message(st, k, h, detail)
         elif interrupted and k < self.n_steps[i]:
-            st, message = -1, sim.interrupted_message(k, h)
+            st, message = sim.STATUS_INTERRUPTED, sim.interrupted_message(k, h)
         every = int(self.rev[i])
         rows = (k + every - 1) // every
         off = int(self.roff[i])
@@ -342,7 +307,9 @@ class BatchRun:
         return res
 
 
-def run_batch(cfgs: Sequence[Config], nthread: int = 1,
-              engine: str = "threads") -> list[sim.Result]:
-    """``BatchRun(cfgs, nthread, engine).run()``: ``sim.run`` of each, batched."""
-    return BatchRun(cfgs, nthread, engine).run()
+def run_batch(cfgs: Sequence[Config], nthread: int = 1, engine: str = "threads",
+              controllers: Sequence[Any] | None = None,
+              progress: Callable[[int, int], None] | None = None) -> list[sim.Result]:
+    """``BatchRun(cfgs, nthread, engine, controllers).run(progress)``: ``sim.run`` of each,
+    batched."""
+    return BatchRun(cfgs, nthread, engine, controllers).run(progress)

@@ -21,7 +21,6 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from .controller import CONTROLLERS, DOBSMCGains, FTSMCGains
 from .params import CurrentParams, PlantParams, SaturationParams, VesselParams, WindParams
 from .validation import (
     ConfigError,
@@ -63,12 +62,67 @@ class ReferenceParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+class ModelParams:
+    """The model the controller is given, apart from the plant's (model mismatch).
+
+    The controller's M̂ and D̂ are ``M`` and ``D`` when given (3×3, SI, body frame; empty =
+    the vessel's), each multiplied by its scale: M̂ = ``mass_scale`` · M, D̂ =
+    ``damping_scale`` · D. All 1.0 and empty (default): the controller knows the plant's M
+    and D exactly, as in the paper. The plant always uses ``vessel``.
+
+    Attributes:
+        mass_scale: multiplicative error on M, in [0.05, 20].
+        damping_scale: multiplicative error on D, in [0, 20].
+        M, D: the controller's own matrices (replace the vessel's before scaling).
+    """
+
+    mass_scale: float = 1.0
+    damping_scale: float = 1.0
+    M: tuple[tuple[float, ...], ...] = ()
+    D: tuple[tuple[float, ...], ...] = ()
+
+    def __post_init__(self) -> None:
+        check_range("model.mass_scale", self.mass_scale, 0.05, 20.0)
+        check_range("model.damping_scale", self.damping_scale, 0.0, 20.0)
+        for name in ("M", "D"):
+            v = getattr(self, name)
+            if len(v) == 0:
+                object.__setattr__(self, name, ())
+                continue
+            a = check_finite_array(f"model.{name}", v, (3, 3))
+            object.__setattr__(self, name, tuple(tuple(float(x) for x in r) for r in a))
+
+
+def controller_model(cfg: Config) -> VesselParams:
+    """The vessel (M, D) the controller is given: ``cfg.vessel`` with ``cfg.model`` applied
+    (validated like a vessel: M symmetric positive definite, D dissipative)."""
+    m = cfg.model
+    if m.mass_scale == 1.0 and m.damping_scale == 1.0 and not m.M and not m.D:
+        return cfg.vessel
+    M = np.array(m.M) if m.M else cfg.vessel.M_array
+    D = np.array(m.D) if m.D else cfg.vessel.D_array
+    if m.mass_scale != 1.0:
+        M = M * m.mass_scale
+    if m.damping_scale != 1.0:
+        D = D * m.damping_scale
+    try:
+        return dataclasses.replace(cfg.vessel, M=tuple(map(tuple, M)), D=tuple(map(tuple, D)))
+    except ConfigError as exc:
+        raise ConfigError(exc.field.replace("vessel.", "model."), exc.allowed,
+                          exc.value) from None
+
+
+@dataclass(frozen=True, kw_only=True)
 class Config:
     """Everything a run depends on. Units SI; frames: η NED, τ body.
 
     Attributes:
         scenario: the preset this configuration started from (informative).
-        controller: ``ftsmc`` (the paper's) or ``dobsmc`` (the baseline).
+        controller: a registered controller (``registry.names()``: ``ftsmc``, the paper's;
+            ``dobsmc``, the baseline; …) or ``package.module:Class``.
+        gains: the selected controller's gains dataclass (its defaults when omitted); a
+            ``[gains]`` table in TOML, ``gains.X`` or ``ctl.X`` on the command line.
+        model: the model the controller is given (``ModelParams``; default: exact).
         duration: simulated time (s), (0, 1e6].
         control_period: h (s), a multiple of ``plant.timestep``. Default 1 ms.
         seed: gust noise stream, integer in [0, 2^63).
@@ -93,13 +147,19 @@ class Config:
     current: CurrentParams = field(default_factory=CurrentParams)
     saturation: SaturationParams = field(default_factory=SaturationParams)
     plant: PlantParams = field(default_factory=PlantParams)
-    ftsmc: FTSMCGains = field(default_factory=FTSMCGains)
-    dobsmc: DOBSMCGains = field(default_factory=DOBSMCGains)
+    model: ModelParams = field(default_factory=ModelParams)
+    gains: Any = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.scenario, str) or not self.scenario:
             raise ConfigError("scenario", "must be a non-empty string", self.scenario)
-        check_choice("controller", self.controller, tuple(CONTROLLERS))
+        from . import registry
+        spec = registry.get(self.controller)
+        if self.gains is None:
+            object.__setattr__(self, "gains", spec.gains())
+        elif not isinstance(self.gains, spec.gains):
+            raise ConfigError("gains", f"must be a {spec.gains.__name__} (the gains of "
+                              f"{self.controller})", self.gains)
         check_range("duration", self.duration, 1e-6, 1e6)
         h = check_range("control_period", self.control_period, 1e-5, 1.0)
         n = h / self.plant.timestep
@@ -123,11 +183,6 @@ class Config:
             t = _resolve_type(f)
             if is_dataclass(t) and not isinstance(v, t):
                 raise ConfigError(f.name, f"must be a {t.__name__} section", v)
-
-    @property
-    def gains(self) -> FTSMCGains | DOBSMCGains:
-        """The selected controller's gains."""
-        return getattr(self, self.controller)
 
     @property
     def record_stride(self) -> int:
@@ -201,12 +256,18 @@ def from_dict(data: dict, cls: type = Config, prefix: str = "") -> Any:
     hints = _section_types(cls)
     names = {f.name for f in fields(cls)}
     kwargs: dict[str, Any] = {}
+    if cls is Config:
+        data = _legacy_gains(data)
     for key, value in data.items():
         path = f"{prefix}{key}"
         if key not in names:
             raise ConfigError(path, f"unknown field; allowed: {', '.join(sorted(names))}")
         t = hints[key]
-        if is_dataclass(t):
+        if cls is Config and key == "gains":
+            from . import registry
+            ctl = data.get("controller", "ftsmc")
+            kwargs[key] = registry.get(ctl).make_gains(value)
+        elif is_dataclass(t):
             kwargs[key] = from_dict(value, t, path + ".")
         else:
             kwargs[key] = _coerce(path, value, t)
@@ -216,6 +277,18 @@ def from_dict(data: dict, cls: type = Config, prefix: str = "") -> Any:
         raise
     except (TypeError, ValueError, OverflowError) as exc:
         raise ConfigError(prefix.rstrip(".") or "config", f"invalid values ({exc})") from None
+
+
+def _legacy_gains(data: dict) -> dict:
+    """Configs written before the registry kept both built-ins' gains in ``[ftsmc]`` and
+    ``[dobsmc]``: the selected one becomes ``[gains]``, the other is dropped."""
+    if "ftsmc" not in data and "dobsmc" not in data:
+        return data
+    out = {k: v for k, v in data.items() if k not in ("ftsmc", "dobsmc")}
+    ctl = data.get("controller", "ftsmc")
+    if ctl in ("ftsmc", "dobsmc") and ctl in data and "gains" not in data:
+        out["gains"] = data[ctl]
+    return out
 
 
 def _coerce(path: str, value: Any, t: Any) -> Any:
@@ -277,8 +350,13 @@ def load_toml(path: Path | str) -> Config:
 
 
 def merge(cfg: Config, data: dict) -> Config:
-    """``cfg`` with the (nested) fields of ``data`` replaced."""
-    merged = _deep_update(to_dict(cfg), data)
+    """``cfg`` with the (nested) fields of ``data`` replaced. A new ``controller`` starts from
+    its own default gains (then ``data``'s ``gains``)."""
+    base = to_dict(cfg)
+    data = _legacy_gains(data)
+    if "controller" in data and data["controller"] != cfg.controller:
+        base.pop("gains", None)
+    merged = _deep_update(base, data)
     return from_dict(merged)
 
 
@@ -318,25 +396,19 @@ def parse_sets(items: list[str], flag: str = "--set") -> dict[str, Any]:
 def apply_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
     """Apply dotted-path overrides, e.g. ``{"wind.speed": 20, "gains.p": 7}``.
 
-    ``gains.X`` addresses the selected controller's section (``ftsmc`` or ``dobsmc``);
-    ``controller`` is applied first so that ``gains`` follows it.
+    ``gains.X`` (or ``ctl.X``) addresses the selected controller's gains; ``controller`` is
+    applied first so that ``gains`` follows it.
     """
     items = sorted(overrides.items(), key=lambda kv: kv[0] != "controller")
     data: dict[str, Any] = {}
-    controller = cfg.controller
     for key, value in items:
         if not isinstance(key, str) or not key:
             raise ConfigError("override", "keys must be dotted field names", key)
         parts = key.split(".")
         if not all(parts):
             raise ConfigError(key, "must be a dotted field name such as wind.speed")
-        if parts[0] == "controller":
-            controller = value
-        if parts[0] == "gains":
-            if not isinstance(controller, str) or controller not in CONTROLLERS:
-                raise ConfigError("controller", f"must be one of {', '.join(CONTROLLERS)}",
-                                  controller)
-            parts[0] = controller
+        if parts[0] == "ctl":
+            parts[0] = "gains"
         node = data
         for p in parts[:-1]:
             node = node.setdefault(p, {})
@@ -346,5 +418,6 @@ def apply_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
     return merge(cfg, data)
 
 
-__all__ = ["Config", "ReferenceParams", "SCENARIOS", "scenario", "apply_overrides", "merge",
-           "save_toml", "load_toml", "to_dict", "from_dict", "parse_value", "parse_sets"]
+__all__ = ["Config", "ModelParams", "controller_model", "ReferenceParams", "SCENARIOS",
+           "scenario", "apply_overrides", "merge", "save_toml", "load_toml", "to_dict",
+           "from_dict", "parse_value", "parse_sets"]

@@ -28,19 +28,19 @@ Choices the paper leaves open, made here:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
 
 from .hydro import design_f3, mv3, n2b3, wrap_angle
 from .params import VesselParams
+from .registry import register_controller
 from .validation import ConfigError, check_choice, check_int, check_nonneg, check_number
 
 DIAG3 = tuple[float, float, float]
 
-KIND_FTSMC = 0
-KIND_DOBSMC = 1
 N_OUT = 15  # tau_cmd, D_hat, S, S1, S2  (3 each)
 
 
@@ -175,10 +175,10 @@ F_MINV, F_D, F_M = 27, 36, 45
 F_SIZE = 54
 
 
-@njit(cache=True)
-def ftsmc_kernel(P: np.ndarray, z: np.ndarray, eta: np.ndarray, eta_dot: np.ndarray,
-                 yd: np.ndarray, yd_dot: np.ndarray, yd_ddot: np.ndarray, h: float,
-                 out: np.ndarray) -> None:
+@njit(cache=True, nogil=True)
+def ftsmc_kernel(P: np.ndarray, z: np.ndarray, t: float, eta: np.ndarray, eta_dot: np.ndarray,
+                 nu: np.ndarray, yd: np.ndarray, yd_dot: np.ndarray, yd_ddot: np.ndarray,
+                 h: float, out: np.ndarray) -> None:
     r"""One control period of the TSM-DO + FTSMC (eq. 9–12, 18–24; as eq. 36 and 39).
 
     .. math::
@@ -195,10 +195,11 @@ def ftsmc_kernel(P: np.ndarray, z: np.ndarray, eta: np.ndarray, eta_dot: np.ndar
 
     x1 = η (NED), x2 = η̇; F(x) = diag(|f_i(x)|). Writes ν̂ (body frame; N, N, N·m), D̂
     (m/s², m/s², rad/s²), S, S1, S2 into ``out`` (15,) and advances z in place (Euler).
+    The kernel contract of ``CompiledController`` (t is unused: the law is time-invariant).
     """
     psi = eta[2]
     c, s = math.cos(psi), math.sin(psi)
-    u, v, r = n2b3(c, s, eta_dot[0], eta_dot[1], eta_dot[2])
+    u, v, r = nu[0], nu[1], nu[2]
     Minv = P[F_MINV:F_MINV + 9].reshape(3, 3)
     D = P[F_D:F_D + 9].reshape(3, 3)
     M = P[F_M:F_M + 9].reshape(3, 3)
@@ -239,10 +240,10 @@ B_LAM, B_L, B_K, B_ETA, B_PHI, B_MINV, B_D, B_M = 0, 3, 6, 9, 12, 13, 22, 31
 B_SIZE = 40
 
 
-@njit(cache=True)
-def dobsmc_kernel(P: np.ndarray, zeta: np.ndarray, eta: np.ndarray, eta_dot: np.ndarray,
-                  yd: np.ndarray, yd_dot: np.ndarray, yd_ddot: np.ndarray, h: float,
-                  out: np.ndarray) -> None:
+@njit(cache=True, nogil=True)
+def dobsmc_kernel(P: np.ndarray, zeta: np.ndarray, t: float, eta: np.ndarray,
+                  eta_dot: np.ndarray, nu: np.ndarray, yd: np.ndarray, yd_dot: np.ndarray,
+                  yd_ddot: np.ndarray, h: float, out: np.ndarray) -> None:
     r"""One control period of the DOB-SMC baseline (module ``DOBSMC``).
 
     Nonlinear disturbance observer (Chen, Ballance, Gawthrop & O'Reilly, IEEE TIE 47 (2000)
@@ -262,7 +263,7 @@ def dobsmc_kernel(P: np.ndarray, zeta: np.ndarray, eta: np.ndarray, eta_dot: np.
     """
     psi = eta[2]
     c, s = math.cos(psi), math.sin(psi)
-    u, v, r = n2b3(c, s, eta_dot[0], eta_dot[1], eta_dot[2])
+    u, v, r = nu[0], nu[1], nu[2]
     Minv = P[B_MINV:B_MINV + 9].reshape(3, 3)
     D = P[B_D:B_D + 9].reshape(3, 3)
     M = P[B_M:B_M + 9].reshape(3, 3)
@@ -288,27 +289,143 @@ def dobsmc_kernel(P: np.ndarray, zeta: np.ndarray, eta: np.ndarray, eta_dot: np.
     out[0], out[1], out[2] = mv3(M, b0, b1, b2)
 
 
-@njit(cache=True)
-def controller_kernel(kind: int, P: np.ndarray, state: np.ndarray, eta: np.ndarray,
-                      eta_dot: np.ndarray, yd: np.ndarray, yd_dot: np.ndarray,
-                      yd_ddot: np.ndarray, h: float, out: np.ndarray) -> None:
-    """Dispatch to the kernel of controller ``kind`` (compiled code has no virtual calls)."""
-    if kind == KIND_FTSMC:
-        ftsmc_kernel(P, state, eta, eta_dot, yd, yd_dot, yd_ddot, h, out)
-    else:
-        dobsmc_kernel(P, state, eta, eta_dot, yd, yd_dot, yd_ddot, h, out)
-
-
 # ------------------------------------------------------------------ Python API
+def _vec3(a) -> np.ndarray:
+    return np.full(3, np.nan) if a is None else np.asarray(a, dtype=float)
+
+
 @dataclass(frozen=True)
 class ControlOutput:
-    """One control period's output. Body frame for ``tau_cmd`` (N, N, N·m); NED for the rest."""
+    """One control period's output.
+
+    ``tau_cmd`` is the command ν̂ (body frame; N, N, N·m). The diagnostic channels (NED) are
+    optional and NaN when a controller has none: ``D_hat`` its disturbance estimate (m/s²,
+    rad/s²), ``S`` its observer error (m/s, rad/s), ``S1`` its tracking error (m, rad; the
+    loop records its own η − y_d whatever this says), ``S2`` its sliding variable.
+    """
 
     tau_cmd: np.ndarray
-    D_hat: np.ndarray
-    S: np.ndarray
-    S1: np.ndarray
-    S2: np.ndarray
+    D_hat: np.ndarray | None = None
+    S: np.ndarray | None = None
+    S1: np.ndarray | None = None
+    S2: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("tau_cmd", "D_hat", "S", "S1", "S2"):
+            v = getattr(self, name)
+            if name != "tau_cmd" and v is None:
+                object.__setattr__(self, name, _vec3(None))
+
+    def packed(self, out: np.ndarray | None = None) -> np.ndarray:
+        """The 15 numbers ``[tau_cmd, D_hat, S, S1, S2]`` the compiled loop records (``out``
+        is filled when given). Raises ``ConfigError`` naming a channel of the wrong shape or a
+        non-finite τ command."""
+        out = np.empty(N_OUT) if out is None else out
+        for i, name in enumerate(("tau_cmd", "D_hat", "S", "S1", "S2")):
+            try:
+                a = np.asarray(getattr(self, name), dtype=float)
+            except (TypeError, ValueError):
+                raise ConfigError(f"ControlOutput.{name}", "must be 3 numbers",
+                                  getattr(self, name)) from None
+            if a.shape != (3,):
+                raise ConfigError(f"ControlOutput.{name}", f"must have shape (3,), got "
+                                  f"{a.shape}")
+            out[3 * i:3 * i + 3] = a
+        if not np.all(np.isfinite(out[0:3])):
+            raise ConfigError("ControlOutput.tau_cmd", "must be finite (no NaN or inf)",
+                              out[0:3].tolist())
+        return out
+
+
+class Controller:
+    """The controller protocol the loop uses (subclassing is optional: any object with these
+    two methods is a controller; ``name`` is used in files and tables when present).
+
+    * ``reset(eta0, eta_dot0)``: start again from η(0) (NED; m, m, rad) and η̇(0).
+    * ``compute(t, eta, eta_dot, nu, yd, yd_dot, yd_ddot, h) -> ControlOutput``: the command
+      for the state at t (s) — η, η̇ (NED), ν (body) — and the reference y_d, ẏ_d, ÿ_d (NED),
+      advancing the controller's own state by the control period h (s).
+
+    A Python controller runs through ``sim``'s Python loop over the same plant; a
+    ``CompiledController`` runs inside the compiled single and batched loops.
+    """
+
+    name = "controller"
+
+    def reset(self, eta0, eta_dot0) -> None:  # pragma: no cover - protocol
+        raise NotImplementedError
+
+    def compute(self, t: float, eta, eta_dot, nu, yd, yd_dot, yd_ddot,
+                h: float) -> ControlOutput:  # pragma: no cover - protocol
+        raise NotImplementedError
+
+
+class CompiledController(Controller):
+    """A controller whose law is a numba kernel, run inside the compiled loops.
+
+    Subclasses set the class attributes ``kernel`` (a module-level ``@njit`` function) and
+    ``Gains`` (a frozen gains dataclass; ``register_controller`` sets it), and define
+    ``pack()`` (float64 1-D parameters from ``self.gains`` and ``self.model``) and
+    ``initial_state(eta0, eta_dot0)`` (float64 1-D, at most ``MAX_STATE`` entries).
+
+    The kernel contract: ``kernel(P, state, t, eta, eta_dot, nu, yd, yd_dot, yd_ddot, h, out)``
+    with ``out`` (15,) = [ν̂ (body; N, N, N·m), D̂, S, S1, S2 (NED)], NaN in the channels the
+    law does not have, ``state`` advanced in place by one control period; allocation-free.
+
+    Args:
+        gains: the gains (default ``Gains()``).
+        model: the vessel model the controller is given (its M and D; by default the paper's
+            ``VesselParams()``). It may differ from the plant's (``config.ModelParams``).
+    """
+
+    kernel: Any = None
+    Gains: Any = None
+
+    def __init__(self, gains: Any = None, model: VesselParams | None = None) -> None:
+        if gains is None:
+            gains = self.Gains() if self.Gains is not None else None
+        elif self.Gains is not None and not isinstance(gains, self.Gains):
+            raise ConfigError("gains", f"must be a {self.Gains.__name__}", gains)
+        self.gains = gains
+        self.model = model or VesselParams()
+        self.P = np.ascontiguousarray(self.pack(), dtype=np.float64)
+        if self.P.ndim != 1:
+            raise ConfigError(f"{type(self).__name__}.pack", "must return a 1-D array",
+                              self.P.shape)
+        self._out = np.zeros(N_OUT)
+        self.reset()
+
+    def pack(self) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def initial_state(self, eta0, eta_dot0) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def reset(self, eta0=(0.0, 0.0, 0.0), eta_dot0=(0.0, 0.0, 0.0)) -> None:
+        st = np.ascontiguousarray(self.initial_state(np.asarray(eta0, dtype=float),
+                                                     np.asarray(eta_dot0, dtype=float)),
+                                  dtype=np.float64)
+        if st.ndim != 1 or st.size > MAX_STATE:
+            raise ConfigError(f"{type(self).__name__}.initial_state",
+                              f"must return a 1-D array of at most {MAX_STATE} numbers",
+                              st.shape)
+        self.state = st.copy()
+
+    def compute(self, t: float, eta, eta_dot, nu, yd, yd_dot, yd_ddot,
+                h: float) -> ControlOutput:
+        """ν̂ for the state and reference (module contract); advances the state by h (s)."""
+        args = [np.ascontiguousarray(x, dtype=float) for x in
+                (eta, eta_dot, nu, yd, yd_dot, yd_ddot)]
+        for name, a in zip(("eta", "eta_dot", "nu", "yd", "yd_dot", "yd_ddot"), args):
+            if a.shape != (3,) or not np.all(np.isfinite(a)):
+                raise ConfigError(name, "must be 3 finite numbers", a.tolist())
+        type(self).kernel(self.P, self.state, float(t), *args, float(h), self._out)
+        o = self._out
+        return ControlOutput(o[0:3].copy(), o[3:6].copy(), o[6:9].copy(), o[9:12].copy(),
+                             o[12:15].copy())
+
+
+MAX_STATE = 32  # entries of a compiled controller's state (batches pad to the largest)
 
 
 def _model_arrays(vessel: VesselParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -316,53 +433,22 @@ def _model_arrays(vessel: VesselParams) -> tuple[np.ndarray, np.ndarray, np.ndar
     return np.linalg.inv(M).ravel(), vessel.D_array.ravel(), M.ravel()
 
 
-class Controller:
-    """Common interface: ``reset(eta_dot0)``, ``compute(eta, eta_dot, yd, yd_dot, yd_ddot, h)``.
-
-    ``kind``, ``P`` (packed gains and model) and ``state`` are what compiled loops use.
-    """
-
-    name = "controller"
-    kind = -1
-
-    def __init__(self) -> None:
-        self.P = np.zeros(0)
-        self.state = np.zeros(3)
-        self._out = np.zeros(N_OUT)
-
-    def reset(self, eta_dot0=(0.0, 0.0, 0.0)) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
-
-    def compute(self, eta, eta_dot, yd, yd_dot, yd_ddot, h: float) -> ControlOutput:
-        """ν̂ for the state (η, η̇) (NED) and reference; advances the internal state by h (s)."""
-        args = [np.ascontiguousarray(x, dtype=float) for x in (eta, eta_dot, yd, yd_dot, yd_ddot)]
-        for name, a in zip(("eta", "eta_dot", "yd", "yd_dot", "yd_ddot"), args):
-            if a.shape != (3,) or not np.all(np.isfinite(a)):
-                raise ConfigError(name, "must be 3 finite numbers", a.tolist())
-        controller_kernel(self.kind, self.P, self.state, *args, float(h), self._out)
-        o = self._out
-        return ControlOutput(o[0:3].copy(), o[3:6].copy(), o[6:9].copy(), o[9:12].copy(),
-                             o[12:15].copy())
-
-
-class FTSMC(Controller):
+class FTSMC(CompiledController):
     """The paper's controller: TSM disturbance observer (eq. 9–12) + FTSMC (eq. 18–24).
 
     Args:
         gains: eq. 37 by default.
-        vessel: where M and D (eq. 31) come from — the controller's model, eq. 33. Only M and
+        model: where M and D (eq. 31) come from — the controller's model, eq. 33. Only M and
             D are read; the controller never learns the actuator limits or the environment.
     """
 
     name = "ftsmc"
-    kind = KIND_FTSMC
+    kernel = ftsmc_kernel
+    Gains = FTSMCGains
 
-    def __init__(self, gains: FTSMCGains | None = None,
-                 vessel: VesselParams | None = None) -> None:
-        super().__init__()
-        self.gains = gains or FTSMCGains()
+    def pack(self) -> np.ndarray:
         g = self.gains
-        Minv, D, M = _model_arrays(vessel or VesselParams())
+        Minv, D, M = _model_arrays(self.model)
         P = np.zeros(F_SIZE)
         P[F_K:F_K + 3], P[F_BETA:F_BETA + 3], P[F_EPS:F_EPS + 3] = g.K, g.beta, g.eps
         P[F_A1:F_A1 + 3], P[F_B1:F_B1 + 3] = g.alpha1, g.beta1
@@ -371,15 +457,14 @@ class FTSMC(Controller):
         P[F_SING] = 0.0 if g.singular == "paper" else 1.0
         P[F_FLOOR], P[F_PHI] = g.s1_floor, g.boundary_layer
         P[F_MINV:F_MINV + 9], P[F_D:F_D + 9], P[F_M:F_M + 9] = Minv, D, M
-        self.P = P
-        self.reset()
+        return P
 
-    def reset(self, eta_dot0=(0.0, 0.0, 0.0)) -> None:
+    def initial_state(self, eta0, eta_dot0) -> np.ndarray:
         """z(0) = x2(0) = η̇(0) (eq. 35), so S(0) = 0."""
-        self.state = np.array(eta_dot0, dtype=float).copy()
+        return np.array(eta_dot0, dtype=float).copy()
 
 
-class DOBSMC(Controller):
+class DOBSMC(CompiledController):
     r"""Baseline standing in for the paper's ref. [48]: DOB-based sliding mode control.
 
     The paper does not give [48]'s law or gains. This is the standard form (``dobsmc_kernel``):
@@ -392,42 +477,37 @@ class DOBSMC(Controller):
     """
 
     name = "dobsmc"
-    kind = KIND_DOBSMC
+    kernel = dobsmc_kernel
+    Gains = DOBSMCGains
 
-    def __init__(self, gains: DOBSMCGains | None = None,
-                 vessel: VesselParams | None = None) -> None:
-        super().__init__()
-        self.gains = gains or DOBSMCGains()
+    def pack(self) -> np.ndarray:
         g = self.gains
-        Minv, D, M = _model_arrays(vessel or VesselParams())
+        Minv, D, M = _model_arrays(self.model)
         P = np.zeros(B_SIZE)
         P[B_LAM:B_LAM + 3], P[B_L:B_L + 3], P[B_K:B_K + 3], P[B_ETA:B_ETA + 3] = \
             g.lam, g.L, g.k, g.eta
         P[B_PHI] = g.boundary_layer
         P[B_MINV:B_MINV + 9], P[B_D:B_D + 9], P[B_M:B_M + 9] = Minv, D, M
-        self.P = P
-        self.reset()
+        return P
 
-    def reset(self, eta_dot0=(0.0, 0.0, 0.0)) -> None:
+    def initial_state(self, eta0, eta_dot0) -> np.ndarray:
         """ζ(0) = −L η̇(0), so D̂(0) = 0."""
-        L = np.array(self.gains.L)
-        self.state = -L * np.array(eta_dot0, dtype=float)
-
-
-CONTROLLERS = {"ftsmc": (FTSMC, FTSMCGains), "dobsmc": (DOBSMC, DOBSMCGains)}
+        return -np.array(self.gains.L) * np.array(eta_dot0, dtype=float)
 
 
 def make_controller(name: str, gains: dict | None = None,
                     vessel: VesselParams | None = None) -> Controller:
-    """A controller by name (``ftsmc`` or ``dobsmc``) with gains given as a dict."""
-    check_choice("controller", name, tuple(CONTROLLERS))
-    cls, gcls = CONTROLLERS[name]
-    allowed = {f.name for f in fields(gcls)}
-    unknown = set(gains or {}) - allowed
-    if unknown:
-        raise ConfigError(f"gains.{sorted(unknown)[0]}",
-                          f"unknown gain for {name}; allowed: {', '.join(sorted(allowed))}")
-    return cls(gcls(**(gains or {})), vessel)
+    """A registered controller (``registry.names()``) or ``package.module:Class`` with gains
+    given as a dict, and the model (``vessel``) it is given."""
+    from . import registry
+    return registry.get(name).build(gains, vessel)
+
+
+register_controller("ftsmc", cls=FTSMC, gains=FTSMCGains,
+                    description="the paper's TSM-DO + finite-time TSM controller (eq. 9–24)")
+register_controller("dobsmc", cls=DOBSMC, gains=DOBSMCGains,
+                    description="DOB-SMC baseline standing in for the paper's ref. [48] "
+                                "(same-bandwidth gains)")
 
 
 # ------------------------------------------------------------------ settling-time bounds

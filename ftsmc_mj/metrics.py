@@ -117,7 +117,8 @@ def compute(result) -> dict:
     out["chatter_hf_share"] = ch["hf_share"]
     out["chatter_f_cut_hz"] = F_CHATTER
     out["settling_bounds"] = result.extra.get("settling_bounds", {})
-    if result.controller == "ftsmc":
+    from .controller import FTSMCGains
+    if isinstance(cfg.gains, FTSMCGains):
         sw = switching_part(result)
         rms_tau = np.sqrt(np.mean(result.tau_cmd[late] ** 2, axis=0))
         rms_sw = np.sqrt(np.mean(sw[late] ** 2, axis=0))
@@ -131,11 +132,13 @@ def switching_part(result) -> np.ndarray:
     ν̂_r contains −D̂ = … + (β + |f(x)|) ⊙ sgn(S) (eq. 12, 23); mapped by g⁻¹ = M R(ψ)ᵀ.
     In discrete time sgn(S) flips at the sampling rate once S ≈ 0.
     """
+    from .config import controller_model
     cfg = result.config
-    M = cfg.vessel.M_array
+    model = controller_model(cfg)   # the M and D the controller is given
+    M = model.M_array
     Minv = np.linalg.inv(M)
-    D = cfg.vessel.D_array
-    beta = np.array(cfg.ftsmc.beta)
+    D = model.D_array
+    beta = np.array(cfg.gains.beta)
     psi = result.eta[:, 2]
     c, s = np.cos(psi), np.sin(psi)
     nu = result.nu

@@ -32,27 +32,53 @@ import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numba import njit
 
 from . import native
 from .config import Config
-from .controller import N_OUT, Controller, controller_kernel, make_controller, settling_bounds
+from .controller import ControlOutput, settling_bounds
 from .hydro import wrap_angle
 from .metrics import SETTLE_TOL
-from .plant import Plant, plant_post_step, plant_pre_step
-from .validation import SimulationError
+from .plant import Plant
+from .rows import (  # noqa: F401 - re-exported: the public names of the layouts
+    A_LAST_BAD,
+    A_MAX_S1,
+    A_MAX_S2,
+    A_N,
+    A_N_LATE,
+    A_PREV_TAU,
+    A_SAT,
+    A_SIZE,
+    A_SUM_DT,
+    A_SUM_DT_LATE,
+    A_SUM_S1,
+    A_T_LATE,
+    A_TOL,
+    A_TV_TAU,
+    CHANNELS,
+    COL,
+    N_COLS,
+    N_OUT,
+    STATUS_BAD_CMD,
+    STATUS_BAD_OUTPUT,
+    STATUS_BOUND,
+    STATUS_INTERRUPTED,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_WARNING,
+    W_COUT,
+    W_ETA,
+    W_ETA_DOT,
+    W_NU,
+    W_SIZE,
+    W_YD,
+    new_accumulators,
+)
+from .validation import ConfigError, SimulationError
 
-CHANNELS = ("eta", "nu", "eta_dot", "eta_d", "eta_d_dot", "eta_d_ddot", "z", "S", "S1", "S2",
-            "D_hat", "D_true", "tau_cmd", "tau", "w_env")
-COL = {name: 1 + 3 * i for i, name in enumerate(CHANNELS)}
-N_COLS = 1 + 3 * len(CHANNELS)
-# _run_chunk writes these columns by number (numba cannot read a global dict)
-assert COL["z"] == 19 and COL["w_env"] == 43 and N_COLS == 46
-
-STATUS_OK, STATUS_BAD_CMD, STATUS_WARNING, STATUS_NONFINITE, STATUS_BOUND = 0, 1, 2, 3, 4
-STATUS_INTERRUPTED = -1  # cut short by Ctrl-C / SIGTERM (not a numerical failure)
 STATUS_TEXT = {
     STATUS_BAD_CMD: "the commanded τ is not finite, or (without saturation) beyond the "
                     "plant's control range |τ| ≤ 1.05e15",
@@ -60,6 +86,7 @@ STATUS_TEXT = {
     STATUS_NONFINITE: "the state became NaN or inf",
     STATUS_BOUND: "the state left the physical bounds (|n|, |e| ≤ 1e7 m, "
                   "|u|, |v| ≤ 100 m/s, |r| ≤ 10 rad/s)",
+    STATUS_BAD_OUTPUT: "the controller's compute() returned a bad ControlOutput",
 }
 
 
@@ -78,149 +105,6 @@ def reference(R: np.ndarray, t: float, yd: np.ndarray, yd_dot: np.ndarray,
     yd_ddot[0] = -A * w * w * s
     yd_ddot[1] = -A * w * w * c
     yd_ddot[2] = 0.0
-
-
-# Layout of the per-step metric accumulators (``acc``), updated on every control step.
-A_SUM_S1, A_MAX_S1, A_SUM_DT_LATE, A_SUM_DT, A_TV_TAU, A_PREV_TAU = 0, 3, 6, 9, 12, 15
-A_SAT, A_LAST_BAD, A_N_LATE, A_N, A_MAX_S2, A_TOL, A_T_LATE = 18, 21, 24, 25, 26, 29, 32
-A_SIZE = 33
-
-
-def new_accumulators(t_late: float, tol) -> np.ndarray:
-    """Fresh accumulators: ``t_late`` starts "after the transient", ``tol`` the settling
-    tolerance per axis (see ``metrics``)."""
-    acc = np.zeros(A_SIZE)
-    acc[A_LAST_BAD:A_LAST_BAD + 3] = -1.0
-    acc[A_TOL:A_TOL + 3] = tol
-    acc[A_T_LATE] = t_late
-    acc[A_PREV_TAU:A_PREV_TAU + 3] = np.nan
-    return acc
-
-
-@njit(cache=True)
-def _accumulate(acc, t, row):
-    """Fold row ``row`` (layout ``COL``) at time t into the metric accumulators."""
-    acc[A_N] += 1.0
-    late = t >= acc[A_T_LATE]
-    if late:
-        acc[A_N_LATE] += 1.0
-    for i in range(3):
-        e = row[25 + i]
-        dt = row[31 + i] - row[34 + i]
-        acc[A_SUM_DT + i] += dt * dt
-        if abs(e) > acc[A_TOL + i]:
-            acc[A_LAST_BAD + i] = t
-        tau = row[40 + i]
-        if tau != row[37 + i]:
-            acc[A_SAT + i] += 1.0
-        if late:
-            acc[A_SUM_S1 + i] += e * e
-            if abs(e) > acc[A_MAX_S1 + i]:
-                acc[A_MAX_S1 + i] = abs(e)
-            if abs(row[28 + i]) > acc[A_MAX_S2 + i]:
-                acc[A_MAX_S2 + i] = abs(row[28 + i])
-            acc[A_SUM_DT_LATE + i] += dt * dt
-            prev = acc[A_PREV_TAU + i]
-            if prev == prev:  # not NaN: a previous late step exists
-                acc[A_TV_TAU + i] += abs(tau - prev)
-            acc[A_PREV_TAU + i] = tau
-
-
-# scratch layout of ``step_pre`` (one per simulation): y_d, ẏ_d, ÿ_d, controller and plant
-# outputs, η, η̇, and a zero 3-vector
-W_YD, W_COUT = 0, 9
-W_POUT = W_COUT + N_OUT
-W_ETA = W_POUT + 18
-W_ZERO = W_ETA + 6
-W_SIZE = W_ZERO + 3
-
-
-@njit(cache=True, nogil=True)
-def step_pre(k, h, qpos, qvel, ctrl, udata, P, gust, kind, CP, cstate, RP, rec, rec_every,
-             last, acc, wk) -> int:
-    """Control step k up to MuJoCo's step: reference, controller, the plant's ctrl and wind,
-    row ``last`` (recorded to ``rec`` when k % rec_every == 0), metric accumulators.
-
-    Returns STATUS_OK, or STATUS_BAD_CMD (nothing recorded for step k). ``wk`` is scratch
-    (``W_SIZE``, its zero part left zero). The one copy of the loop body: single runs
-    (``_run_chunk``) and batched runs (``batch``) both call it.
-    """
-    yd = wk[W_YD:W_YD + 3]
-    yd1 = wk[W_YD + 3:W_YD + 6]
-    yd2 = wk[W_YD + 6:W_YD + 9]
-    cout = wk[W_COUT:W_COUT + N_OUT]
-    pout = wk[W_POUT:W_POUT + 18]
-    eta = wk[W_ETA:W_ETA + 3]
-    eta_dot = wk[W_ETA + 3:W_ETA + 6]
-    zero3 = wk[W_ZERO:W_ZERO + 3]
-    t = k * h
-    for i in range(3):
-        eta[i] = qpos[i]
-        eta_dot[i] = qvel[i]
-    reference(RP, t, yd, yd1, yd2)
-    last[19:22] = cstate[:3]  # z at t_k, before the controller advances it
-    controller_kernel(kind, CP, cstate, eta, eta_dot, yd, yd1, yd2, h, cout)
-    if plant_pre_step(P, gust, qpos, qvel, ctrl, udata, cout[0:3], zero3, pout) != 0:
-        return STATUS_BAD_CMD
-    last[0] = t
-    last[1:4] = eta
-    last[4:7] = pout[0:3]
-    last[7:10] = eta_dot
-    last[10:13] = yd
-    last[13:16] = yd1
-    last[16:19] = yd2
-    last[22:25] = cout[6:9]
-    last[25:28] = cout[9:12]
-    last[28:31] = cout[12:15]
-    last[31:34] = cout[3:6]
-    last[34:37] = pout[15:18]
-    last[37:40] = cout[0:3]
-    last[40:43] = pout[6:9]
-    last[43:46] = pout[9:12]
-    _accumulate(acc, t, last)
-    if rec_every > 0 and k % rec_every == 0:
-        r = k // rec_every
-        if r < rec.shape[0]:  # numba does not bounds-check: never write past the end
-            rec[r, :] = last
-    return STATUS_OK
-
-
-@njit(cache=True, nogil=True)
-def step_post(k, P, env, seed, qpos, qvel) -> int:
-    """After MuJoCo's step k: the gust for t_{k+1} (``env[0]``), then the state checks.
-
-    Returns STATUS_OK, STATUS_NONFINITE or STATUS_BOUND (bounds: ``STATUS_TEXT``)."""
-    env[0] = plant_post_step(P, env[0], seed, k)
-    for i in range(3):
-        if not (math.isfinite(qpos[i]) and math.isfinite(qvel[i])):
-            return STATUS_NONFINITE
-    if (abs(qpos[0]) > 1e7 or abs(qpos[1]) > 1e7 or abs(qvel[0]) > 100.0
-            or abs(qvel[1]) > 100.0 or abs(qvel[2]) > 10.0):
-        return STATUS_BOUND
-    return STATUS_OK
-
-
-@njit(cache=True, nogil=True)
-def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, kind, CP, cstate,
-               RP, h, k0, nsteps, rec, rec_every, last, acc):
-    """Run ``nsteps`` control periods from step ``k0``; returns (steps done, status).
-
-    ``env[0]`` is the gust speed (in/out). Rows with k % rec_every == 0 go to ``rec`` at row
-    k // rec_every when that row exists (rec_every = 0: none); ``last`` always receives the
-    newest row; every row is folded into the metric accumulators ``acc``.
-    """
-    wk = np.zeros(W_SIZE)
-    for j in range(nsteps):
-        k = k0 + j
-        if step_pre(k, h, qpos, qvel, ctrl, udata, P, env[0], kind, CP, cstate, RP, rec,
-                    rec_every, last, acc, wk) != STATUS_OK:
-            return j, STATUS_BAD_CMD
-        if stepf(mptr, dptr, nsub) != 0:
-            return j + 1, STATUS_WARNING
-        st = step_post(k, P, env, seed, qpos, qvel)
-        if st != STATUS_OK:
-            return j + 1, st
-    return nsteps, STATUS_OK
 
 
 @dataclass
@@ -261,32 +145,76 @@ class Simulation:
 
     Args:
         cfg: the configuration (``config.scenario(...)``).
-        controller: a controller object; by default the one ``cfg.controller`` names, with
-            ``cfg``'s gains and the paper's M and D.
+        controller: a controller object (any object with ``reset(eta0, eta_dot0)`` and
+            ``compute(...)``, see ``controller.Controller``); by default the one
+            ``cfg.controller`` names, with ``cfg.gains`` and the model ``cfg`` gives it
+            (``config.controller_model``). A ``CompiledController`` whose kernel can be
+            imported runs in the compiled loop; anything else in the Python loop (same plant,
+            same streams, same rows and metrics).
     """
 
-    def __init__(self, cfg: Config, controller: Controller | None = None) -> None:
+    def __init__(self, cfg: Config, controller: Any = None) -> None:
+        from . import registry
+        from .config import controller_model
         self.cfg = cfg
         self.plant = Plant(vessel=cfg.vessel, wind=cfg.wind, current=cfg.current,
                            saturation=cfg.saturation, plant=cfg.plant,
                            control_period=cfg.control_period, seed=cfg.seed)
+        spec = None
         if controller is None:
-            controller = make_controller(cfg.controller, _gains_dict(cfg), cfg.vessel)
+            spec = registry.get(cfg.controller)
+            controller = spec.build(cfg.gains, controller_model(cfg))
+        else:
+            for meth in ("reset", "compute"):
+                if not callable(getattr(controller, meth, None)):
+                    raise ConfigError("controller", f"{type(controller).__name__} has no "
+                                      f"{meth}() method", controller)
+            kern = getattr(type(controller), "kernel", None)
+            if kern is not None:
+                spec = registry.ControllerSpec(getattr(controller, "name", "") or
+                                               type(controller).__name__, type(controller),
+                                               registry.NoGains, "", "object")
+        if spec is None:  # a Python controller object: a spec for the tables
+            spec = registry.ControllerSpec(getattr(controller, "name", "") or
+                                           type(controller).__name__, type(controller),
+                                           registry.NoGains, "", "object")
+        self.spec = spec
         self.controller = controller
+        self.name = str(getattr(controller, "name", "") or type(controller).__name__)
+        self.compiled = spec is not None and spec.compiled
+        if self.compiled:
+            self.loop, kinds = registry.loop_for([spec])
+            self.kind = kinds[spec.name]
+        else:
+            self.loop, _ = registry.loop_for()
+            self.kind = -1
+            if spec is not None and spec.kernel is not None:
+                import warnings
+                warnings.warn(f"controller {self.name}: its kernel cannot be imported by "
+                              "module and name (defined in __main__ or a closure?); it runs "
+                              "in the Python loop", stacklevel=2)
         self._step = native.step_function()
         self._RP = cfg.reference.packed()
         self.last = np.zeros(N_COLS)
+        self._wk = np.zeros(W_SIZE)
         self.reset()
 
     def reset(self) -> None:
         """Back to t = 0 with the configuration's initial state."""
         self.plant.reset(self.cfg.eta0, self.cfg.eta_dot0)
-        self.controller.reset(self.cfg.eta_dot0)
+        self.controller.reset(np.array(self.cfg.eta0), np.array(self.cfg.eta_dot0))
+        self._check_state()
         self._env = np.zeros(1)
         self.k = 0
         self.status = STATUS_OK
         self.last[:] = 0.0
         self.acc = new_accumulators(0.5 * self.cfg.duration, SETTLE_TOL)
+
+    def _check_state(self) -> None:
+        if self.compiled:
+            st = self.controller.state
+            if not (isinstance(st, np.ndarray) and st.dtype == np.float64 and st.ndim == 1):
+                raise ConfigError("controller.state", "must be a float64 1-D array", st)
 
     @property
     def t(self) -> float:
@@ -324,42 +252,86 @@ class Simulation:
         elif rec.ndim != 2 or rec.shape[1] != N_COLS or rec.dtype != np.float64:
             raise ValueError(f"rec must be a float64 array of shape (rows, {N_COLS})")
         pl = self.plant
-        done, status = _run_chunk(self._step, pl.model._address, pl.data._address, pl.n_sub,
-                                  pl.data.qpos, pl.data.qvel, pl.data.ctrl, pl.data.userdata,
-                                  pl.P, self._env,
-                                  np.uint64(pl.seed), self.controller.kind, self.controller.P,
-                                  self.controller.state, self._RP, pl.h, self.k, int(nsteps),
-                                  rec, rec_every, self.last, self.acc)
+        detail = ""
+        if self.compiled:
+            done, status = self.loop._run_chunk(
+                self._step, pl.model._address, pl.data._address, pl.n_sub, pl.data.qpos,
+                pl.data.qvel, pl.data.ctrl, pl.data.userdata, pl.P, self._env,
+                np.uint64(pl.seed), self.kind, self.controller.P, self.controller.state,
+                self._RP, pl.h, self.k, int(nsteps), rec, rec_every, self.last, self.acc)
+        else:
+            done, status, detail = self._python_chunk(int(nsteps), rec, rec_every)
         self.k += done
         pl.k = self.k
         pl.gust = float(self._env[0])
         if status != STATUS_OK:
             self.status = status
-            detail = str(pl.warnings()) if status == STATUS_WARNING else ""
+            if status == STATUS_WARNING:
+                detail = str(pl.warnings())
             raise SimulationError(stop_message(status, self.k, pl.h, detail), self.k, self.t)
         return done
 
+    def _python_chunk(self, nsteps: int, rec: np.ndarray, rec_every: int):
+        """The Python loop: per control step a compiled half (inputs), the controller's
+        ``compute`` in Python, and a compiled half (plant, row, metrics, MuJoCo, checks)."""
+        pl, lp, wk, ctl = self.plant, self.loop, self._wk, self.controller
+        d = pl.data
+        qpos, qvel, ctrl, udata = d.qpos, d.qvel, d.ctrl, d.userdata
+        mptr, dptr, nsub, P, h = pl.model._address, d._address, pl.n_sub, pl.P, pl.h
+        seed = np.uint64(pl.seed)
+        eta, eta_dot, nu = wk[W_ETA:W_ETA + 3], wk[W_ETA_DOT:W_ETA_DOT + 3], wk[W_NU:W_NU + 3]
+        yd, yd1, yd2 = wk[W_YD:W_YD + 3], wk[W_YD + 3:W_YD + 6], wk[W_YD + 6:W_YD + 9]
+        cout = wk[W_COUT:W_COUT + N_OUT]
+        compute, step, RP, env, last, acc = ctl.compute, self._step, self._RP, self._env, \
+            self.last, self.acc
+        pre, post = lp.py_pre, lp.py_post
+        for j in range(nsteps):
+            k = self.k + j
+            t = k * h
+            pre(k, h, qpos, qvel, RP, wk)
+            try:
+                out = compute(t, eta.copy(), eta_dot.copy(), nu.copy(), yd.copy(),
+                              yd1.copy(), yd2.copy(), h)
+                if not isinstance(out, ControlOutput):
+                    out = ControlOutput(out) if _is_3(out) else out
+                if not isinstance(out, ControlOutput):
+                    raise ConfigError("compute", "must return a ControlOutput (or a τ of "
+                                      "3 numbers)", type(out).__name__)
+                out.packed(cout)
+            except ConfigError as exc:
+                return j, STATUS_BAD_OUTPUT, str(exc)
+            st = post(step, mptr, dptr, nsub, k, h, qpos, qvel, ctrl, udata, P, env, seed,
+                      rec, rec_every, last, acc, wk)
+            if st != STATUS_OK:
+                return (j if st == STATUS_BAD_CMD else j + 1), st, ""
+        return nsteps, STATUS_OK, ""
+
     def get_state(self) -> dict:
         """A snapshot to continue bit for bit (``set_state``)."""
-        return {"k": self.k, "plant": self.plant.get_state(), "ctl": self.controller.state.copy(),
+        st = getattr(self.controller, "state", None)
+        return {"k": self.k, "plant": self.plant.get_state(),
+                "ctl": st.copy() if isinstance(st, np.ndarray) else None,
                 "env": self._env.copy(), "last": self.last.copy(), "acc": self.acc.copy()}
 
     def set_state(self, st: dict) -> None:
         self.k = st["k"]
         self.plant.set_state(st["plant"])
-        self.controller.state[:] = st["ctl"]
+        if st["ctl"] is not None:
+            self.controller.state[:] = st["ctl"]
         self._env[:] = st["env"]
         self.last[:] = st["last"]
         self.acc[:] = st["acc"]
         self.status = STATUS_OK
 
 
-def _gains_dict(cfg: Config) -> dict:
-    from .config import to_dict
-    return to_dict(cfg.gains)
+def _is_3(x: Any) -> bool:
+    try:
+        return np.shape(x) == (3,)
+    except Exception:
+        return False
 
 
-def run(cfg: Config, controller: Controller | None = None, *, chunk: int = 20000,
+def run(cfg: Config, controller: Any = None, *, chunk: int = 20000,
         progress: Callable[[int, int], None] | None = None,
         stream_to: str | Path | None = None) -> Result:
     """Run ``cfg`` to its duration and return the ``Result``.
@@ -393,7 +365,7 @@ def run(cfg: Config, controller: Controller | None = None, *, chunk: int = 20000
     except KeyboardInterrupt:
         status, message = STATUS_INTERRUPTED, interrupted_message(sim.k, sim.h)
     rows = (sim.k + every - 1) // every
-    return make_result(cfg, rec[:rows], sim.controller.name, status, message,
+    return make_result(cfg, rec[:rows], sim.name, status, message,
                        _time.perf_counter() - t0, sim.acc, sim.h)
 
 
@@ -421,8 +393,9 @@ def make_result(cfg: Config, data: np.ndarray, controller: str, status: int, mes
 def bounds_for(cfg: Config) -> dict[str, float]:
     """t1 (eq. 17) and t2 (eq. 28) from the gains and the initial state, both constants."""
     from .controller import FTSMCGains
-    g = cfg.ftsmc
-    assert isinstance(g, FTSMCGains)
+    g = cfg.gains
+    if not isinstance(g, FTSMCGains):
+        return {}  # the bounds are the FTSMC's (eq. 17, 28); other laws have none here
     e = np.array(cfg.eta0)
     ed = np.array(cfg.eta_dot0)
     R = cfg.reference.packed()

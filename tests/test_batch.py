@@ -95,15 +95,16 @@ def test_ctrl_c_in_a_lockstep_batch_stops_at_a_step_boundary(monkeypatch):
 
     cfgs = [config.apply_overrides(config.scenario("paper-4.2", duration=3.0), {"seed": i})
             for i in range(2)]
-    real = batch._post
+    br = batch.BatchRun(cfgs, engine="mujoco.batch")
+    real = br.loop._post
 
     def post(k, *args):
         if k == 700:
             os.kill(os.getpid(), signal.SIGINT)  # arrives before this step's second pass
         return real(k, *args)
 
-    monkeypatch.setattr(batch, "_post", post)
-    res = batch.BatchRun(cfgs, engine="mujoco.batch").run()
+    monkeypatch.setattr(br.loop, "_post", post)
+    res = br.run()
     for r in res:
         assert r.status == -1 and r.message.startswith("interrupted at step 701 ")
         assert len(r.data) == 701 == r.extra["acc"][sim.A_N]

@@ -120,11 +120,11 @@ def test_kernel_algebra_against_numpy_transcription():
         yd, yd1, yd2 = rng.normal(size=(3, 3))
         z0 = eta_dot + rng.normal(size=3) * 0.01
         ctl.state = z0.copy()
-        out = ctl.compute(eta, eta_dot, yd, yd1, yd2, 0.001)
         psi = eta[2]
         R = np.array([[math.cos(psi), -math.sin(psi), 0], [math.sin(psi), math.cos(psi), 0],
                       [0, 0, 1]])
         nu = R.T @ eta_dot
+        out = ctl.compute(0.0, eta, eta_dot, nu, yd, yd1, yd2, 0.001)
         g = R @ np.linalg.inv(M)
         f = -g @ D @ nu
 
@@ -149,8 +149,8 @@ def test_kernel_algebra_against_numpy_transcription():
 def test_singular_floor_bounds_the_gain():
     ctl_p = FTSMC(FTSMCGains())
     ctl_f = FTSMC(FTSMCGains(singular="floor", s1_floor=1e-3))
-    args = (np.array([1e-12, 0, 0]), np.array([0.1, 0, 0]), np.zeros(3), np.zeros(3),
-            np.zeros(3), 0.001)
+    args = (0.0, np.array([1e-12, 0, 0]), np.array([0.1, 0, 0]), np.array([0.1, 0, 0]),
+            np.zeros(3), np.zeros(3), np.zeros(3), 0.001)
     a = ctl_p.compute(*args)
     b = ctl_f.compute(*args)
     # the paper's term at |S1| = 1e-12: 0.5·(5/7)·1e-12^(-2/7)·0.1 ≈ 98 m/s² larger command
@@ -201,7 +201,7 @@ def test_dobsmc_tracks_without_saturation():
 
 def test_make_controller_refuses_unknown():
     with pytest.raises(ConfigError, match="controller"):
-        controller.make_controller("pid")
+        controller.make_controller("no-such-law")
     with pytest.raises(ConfigError, match="gains.zeta"):
         controller.make_controller("ftsmc", {"zeta": 1})
 

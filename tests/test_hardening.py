@@ -110,20 +110,26 @@ def test_same_seed_same_results_across_processes(tmp_path):
         assert np.array_equal(arr, there[name]), name
 
 
-def test_numba_cache_is_keyed_by_every_source_file(tmp_path):
+def test_numba_cache_is_keyed_by_every_source_file(tmp_path, monkeypatch):
     """numba checks only the defining file's mtime, so a change to hydro.py would leave
-    sim._run_chunk's cached machine code stale; the package's cache directory is named by a
-    hash over all its sources, so any edit selects a fresh one."""
+    the loop's cached machine code stale; the package's cache directory and the generated
+    loop module are named by a hash over all its sources, so any edit selects fresh ones."""
     import shutil
 
-    from ftsmc_mj import _cache, sim
+    from ftsmc_mj import _cache, plant, registry
 
     h0 = _cache.sources_hash()
     from numba.core.caching import CacheImpl
 
     locs = [c for c in CacheImpl._locator_classes if getattr(c, "_ftsmc_path", None)]
     assert len(locs) == 1 and locs[0]._ftsmc_path.endswith(f"numba-{h0}")
-    assert sim._run_chunk._cache._cache_path.startswith(locs[0]._ftsmc_path)
+    assert plant.plant_pre_step._cache._cache_path.startswith(locs[0]._ftsmc_path)
+    loop, _ = registry.loop_for()
+    ids = [registry._kernel_import(s.kernel) for s in registry.builtin_kernels()]
+    assert registry._import_loop(ids) is loop
+    monkeypatch.setattr(_cache, "sources_hash", lambda: "another-version")
+    assert registry._import_loop(ids).__file__ != loop.__file__   # a fresh module and cache
+    monkeypatch.undo()
     copy = tmp_path / "pkg"
     shutil.copytree(_cache.PACKAGE_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
     old = _cache.PACKAGE_DIR

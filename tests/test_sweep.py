@@ -135,10 +135,11 @@ def test_interrupted_sweep_keeps_finished_batches_and_resumes(tmp_path, monkeypa
     """Ctrl-C during the second of three batches: the sweep stops there (the third batch
     never starts), the first batch's rows are kept, the cut-short runs are not recorded as
     done, and a re-run finishes with the table of an uninterrupted sweep."""
-    from ftsmc_mj import batch
+    from ftsmc_mj import registry
     jobs = sweep.make_jobs("calm", [], list(range(9)), fixed={"duration": 0.2})
     calls = {"n": 0}
-    real = batch._many
+    loop, _ = registry.loop_for()   # the compiled loop the built-in controllers run in
+    real = loop._many
 
     def flaky(*args):
         calls["n"] += 1
@@ -146,13 +147,13 @@ def test_interrupted_sweep_keeps_finished_batches_and_resumes(tmp_path, monkeypa
             raise KeyboardInterrupt
         return real(*args)
 
-    monkeypatch.setattr(batch, "_many", flaky)
+    monkeypatch.setattr(loop, "_many", flaky)
     out = tmp_path / "sw"
     with pytest.raises(KeyboardInterrupt):
         sweep.execute(jobs, out, workers=1, batch=3, threads=1, quiet=True)
     assert calls["n"] == 2
     assert len(sweep.load_rows(out / "rows")) == 3
-    monkeypatch.setattr(batch, "_many", real)
+    monkeypatch.setattr(loop, "_many", real)
     ran, skipped = sweep.execute(jobs, out, workers=1, batch=3, threads=1, quiet=True)
     assert (ran, skipped) == (6, 3)
     sweep.execute(jobs, tmp_path / "ref", workers=1, batch=3, threads=1, quiet=True)

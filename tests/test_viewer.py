@@ -122,7 +122,7 @@ def test_gains_are_pending_until_reset(v):
     v.step_frame(sim_seconds=1.0)
     v.set_gain("delta", (50.0, 50.0, 50.0))
     assert v.pending_gains == {"delta": (50.0, 50.0, 50.0)}
-    assert v.cfg.ftsmc.delta == (60.0, 60.0, 60.0)   # the running run is untouched
+    assert v.cfg.gains.delta == (60.0, 60.0, 60.0)   # the running run is untouched
     assert "pending until Reset" in v._gui["gains_note"].content
     assert v.sim_time > 0.0
     with pytest.raises(ConfigError):
@@ -130,7 +130,7 @@ def test_gains_are_pending_until_reset(v):
     assert "p" not in v.pending_gains
     assert v._gain_handles["p"].value == 5 and "not staged" in v._gui["gains_note"].content
     v.reset()
-    assert v.cfg.ftsmc.delta == (50.0, 50.0, 50.0) and not v.pending_gains
+    assert v.cfg.gains.delta == (50.0, 50.0, 50.0) and not v.pending_gains
     assert "as running" in v._gui["gains_note"].content
 
 

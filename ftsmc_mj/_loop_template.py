@@ -1,0 +1,266 @@
+"""The compiled closed loop: one control step (``step_pre``/``step_post``), a chunk of steps
+(``_run_chunk``), the batched engines (``_many``, ``_pre``, ``_post``) and the two halves of a
+Python controller's step (``py_pre``, ``py_post``).
+
+This file is a *template*: it is never imported as it is. ``registry.loop_for`` writes it,
+with the dispatch ``controller_kernel(kind, ...)`` over a set of registered kernels in place
+of the marker below, to ``cache_dir()/loops/ftsmc_loop_<hash>.py`` and imports that. One copy
+of the loop body serves single runs, both batch engines and Python controllers.
+
+Row k holds the state at t_k = k h and the control computed from it (layout ``rows``).
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ftsmc_mj.hydro import n2b3, wrap_angle
+from ftsmc_mj.plant import plant_post_step, plant_pre_step
+from ftsmc_mj.rows import (
+    A_LAST_BAD,
+    A_MAX_S1,
+    A_MAX_S2,
+    A_N,
+    A_N_LATE,
+    A_PREV_TAU,
+    A_SAT,
+    A_SUM_DT,
+    A_SUM_DT_LATE,
+    A_SUM_S1,
+    A_T_LATE,
+    A_TOL,
+    A_TV_TAU,
+    C_DHAT,
+    C_DTRUE,
+    C_ETA,
+    C_ETA_DOT,
+    C_NU,
+    C_S,
+    C_S1,
+    C_S2,
+    C_TAU,
+    C_TAU_CMD,
+    C_W_ENV,
+    C_YD,
+    C_YD1,
+    C_YD2,
+    C_Z,
+    N_OUT,
+    STATUS_BAD_CMD,
+    STATUS_BOUND,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_WARNING,
+    W_COUT,
+    W_ETA,
+    W_ETA_DOT,
+    W_NU,
+    W_POUT,
+    W_SIZE,
+    W_YD,
+    W_ZERO,
+)
+from ftsmc_mj.sim import reference
+
+# <<DISPATCH>>
+
+
+@njit(cache=True, nogil=True)
+def _accumulate(acc, t, row):
+    """Fold row ``row`` (layout ``rows.COL``) at time t into the metric accumulators."""
+    acc[A_N] += 1.0
+    late = t >= acc[A_T_LATE]
+    if late:
+        acc[A_N_LATE] += 1.0
+    for i in range(3):
+        e = row[C_S1 + i]
+        dt = row[C_DHAT + i] - row[C_DTRUE + i]
+        acc[A_SUM_DT + i] += dt * dt
+        if abs(e) > acc[A_TOL + i]:
+            acc[A_LAST_BAD + i] = t
+        tau = row[C_TAU + i]
+        if tau != row[C_TAU_CMD + i]:
+            acc[A_SAT + i] += 1.0
+        if late:
+            acc[A_SUM_S1 + i] += e * e
+            if abs(e) > acc[A_MAX_S1 + i]:
+                acc[A_MAX_S1 + i] = abs(e)
+            if abs(row[C_S2 + i]) > acc[A_MAX_S2 + i]:
+                acc[A_MAX_S2 + i] = abs(row[C_S2 + i])
+            acc[A_SUM_DT_LATE + i] += dt * dt
+            prev = acc[A_PREV_TAU + i]
+            if prev == prev:  # not NaN: a previous late step exists
+                acc[A_TV_TAU + i] += abs(tau - prev)
+            acc[A_PREV_TAU + i] = tau
+
+
+@njit(cache=True, nogil=True)
+def py_pre(k, h, qpos, qvel, RP, wk) -> None:
+    """The controller's inputs at t_k into ``wk``: η, η̇ (NED), ν (body), y_d, ẏ_d, ÿ_d."""
+    t = k * h
+    for i in range(3):
+        wk[W_ETA + i] = qpos[i]
+        wk[W_ETA_DOT + i] = qvel[i]
+    psi = wk[W_ETA + 2]
+    u, v, r = n2b3(math.cos(psi), math.sin(psi), qvel[0], qvel[1], qvel[2])
+    wk[W_NU], wk[W_NU + 1], wk[W_NU + 2] = u, v, r
+    reference(RP, t, wk[W_YD:W_YD + 3], wk[W_YD + 3:W_YD + 6], wk[W_YD + 6:W_YD + 9])
+
+
+@njit(cache=True, nogil=True)
+def _finish_pre(k, h, qpos, qvel, ctrl, udata, P, gust, rec, rec_every, last, acc, wk) -> int:
+    """After the controller wrote ``wk[W_COUT:]``: the plant's ctrl and wind, row ``last``
+    (recorded to ``rec`` when k % rec_every == 0), metric accumulators. Returns STATUS_OK or
+    STATUS_BAD_CMD (nothing recorded for step k)."""
+    yd = wk[W_YD:W_YD + 3]
+    cout = wk[W_COUT:W_COUT + N_OUT]
+    pout = wk[W_POUT:W_POUT + 18]
+    eta = wk[W_ETA:W_ETA + 3]
+    zero3 = wk[W_ZERO:W_ZERO + 3]
+    t = k * h
+    if plant_pre_step(P, gust, qpos, qvel, ctrl, udata, cout[0:3], zero3, pout) != 0:
+        return STATUS_BAD_CMD
+    last[0] = t
+    for i in range(3):
+        last[C_ETA + i] = eta[i]
+        last[C_NU + i] = pout[i]
+        last[C_ETA_DOT + i] = wk[W_ETA_DOT + i]
+        last[C_YD + i] = yd[i]
+        last[C_YD1 + i] = wk[W_YD + 3 + i]
+        last[C_YD2 + i] = wk[W_YD + 6 + i]
+        e = eta[i] - yd[i]                         # S1 = η − y_d (eq. 18), ψ wrapped
+        if i == 2:
+            e = wrap_angle(e)
+        last[C_S1 + i] = e
+        last[C_S + i] = cout[6 + i]
+        last[C_S2 + i] = cout[12 + i]
+        last[C_DHAT + i] = cout[3 + i]
+        last[C_DTRUE + i] = pout[15 + i]
+        last[C_TAU_CMD + i] = cout[i]
+        last[C_TAU + i] = pout[6 + i]
+        last[C_W_ENV + i] = pout[9 + i]
+    _accumulate(acc, t, last)
+    if rec_every > 0 and k % rec_every == 0:
+        r = k // rec_every
+        if r < rec.shape[0]:  # numba does not bounds-check: never write past the end
+            rec[r, :] = last
+    return STATUS_OK
+
+
+@njit(cache=True, nogil=True)
+def step_pre(k, h, qpos, qvel, ctrl, udata, P, gust, kind, CP, cstate, RP, rec, rec_every,
+             last, acc, wk) -> int:
+    """Control step k up to MuJoCo's step: inputs, the compiled controller ``kind``, then
+    ``_finish_pre``. ``wk`` is scratch (``rows.WORK``, its zero part left zero)."""
+    py_pre(k, h, qpos, qvel, RP, wk)
+    for i in range(3):  # z at t_k (the controller's first three states), before it advances
+        last[C_Z + i] = cstate[i] if i < cstate.shape[0] else np.nan
+    controller_kernel(kind, CP, cstate, k * h, wk[W_ETA:W_ETA + 3],  # noqa: F821
+                      wk[W_ETA_DOT:W_ETA_DOT + 3], wk[W_NU:W_NU + 3], wk[W_YD:W_YD + 3],
+                      wk[W_YD + 3:W_YD + 6], wk[W_YD + 6:W_YD + 9], h,
+                      wk[W_COUT:W_COUT + N_OUT])
+    return _finish_pre(k, h, qpos, qvel, ctrl, udata, P, gust, rec, rec_every, last, acc, wk)
+
+
+@njit(cache=True, nogil=True)
+def step_post(k, P, env, seed, qpos, qvel) -> int:
+    """After MuJoCo's step k: the gust for t_{k+1} (``env[0]``), then the state checks.
+
+    Returns STATUS_OK, STATUS_NONFINITE or STATUS_BOUND (bounds: ``sim.STATUS_TEXT``)."""
+    env[0] = plant_post_step(P, env[0], seed, k)
+    for i in range(3):
+        if not (math.isfinite(qpos[i]) and math.isfinite(qvel[i])):
+            return STATUS_NONFINITE
+    if (abs(qpos[0]) > 1e7 or abs(qpos[1]) > 1e7 or abs(qvel[0]) > 100.0
+            or abs(qvel[1]) > 100.0 or abs(qvel[2]) > 10.0):
+        return STATUS_BOUND
+    return STATUS_OK
+
+
+@njit(cache=True, nogil=True)
+def py_post(stepf, mptr, dptr, nsub, k, h, qpos, qvel, ctrl, udata, P, env, seed, rec,
+            rec_every, last, acc, wk) -> int:
+    """A Python controller's step after its ``compute`` wrote ``wk[W_COUT:]``: the rest of
+    step k (``_finish_pre``, MuJoCo, ``step_post``). z is NaN (no compiled state)."""
+    for i in range(3):
+        last[C_Z + i] = np.nan
+    st = _finish_pre(k, h, qpos, qvel, ctrl, udata, P, env[0], rec, rec_every, last, acc, wk)
+    if st != STATUS_OK:
+        return st
+    if stepf(mptr, dptr, nsub) != 0:
+        return STATUS_WARNING
+    return step_post(k, P, env, seed, qpos, qvel)
+
+
+@njit(cache=True, nogil=True)
+def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, kind, CP, cstate,
+               RP, h, k0, nsteps, rec, rec_every, last, acc):
+    """Run ``nsteps`` control periods from step ``k0``; returns (steps done, status).
+
+    ``env[0]`` is the gust speed (in/out). Rows with k % rec_every == 0 go to ``rec`` at row
+    k // rec_every when that row exists (rec_every = 0: none); ``last`` always receives the
+    newest row; every row is folded into the metric accumulators ``acc``.
+    """
+    wk = np.zeros(W_SIZE)
+    for j in range(nsteps):
+        k = k0 + j
+        if step_pre(k, h, qpos, qvel, ctrl, udata, P, env[0], kind, CP, cstate, RP, rec,
+                    rec_every, last, acc, wk) != STATUS_OK:
+            return j, STATUS_BAD_CMD
+        if stepf(mptr, dptr, nsub) != 0:
+            return j + 1, STATUS_WARNING
+        st = step_post(k, P, env, seed, qpos, qvel)
+        if st != STATUS_OK:
+            return j + 1, st
+    return nsteps, STATUS_OK
+
+
+def _pre_impl(k, idx, h, qpos, qvel, ctrl, udata, P, env, kinds, CP, cst, nst, RP, rec, roff,
+              rrows, rev, last, acc, wk, status, done):
+    for j in prange(idx.shape[0]):
+        i = idx[j]
+        st = step_pre(k, h[i], qpos[i], qvel[i], ctrl[i], udata[i], P[i], env[i, 0],
+                      kinds[i], CP[i], cst[i, :nst[i]], RP[i], rec[roff[i]:roff[i] + rrows[i]],
+                      rev[i], last[i], acc[i], wk[i])
+        if st != STATUS_OK:
+            status[i] = st
+            done[i] = k
+
+
+def _post_impl(k, idx, P, env, seeds, qpos, qvel, warn, status, done):
+    for j in prange(idx.shape[0]):
+        i = idx[j]
+        done[i] = k + 1
+        nw = 0
+        for w in range(warn.shape[1]):
+            nw += warn[i, w, 1]
+        if nw != 0:
+            status[i] = STATUS_WARNING
+            continue
+        st = step_post(k, P[i], env[i], seeds[i], qpos[i], qvel[i])
+        if st != STATUS_OK:
+            status[i] = st
+
+
+def _many_impl(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seeds, kinds, CP, cst,
+               nst, RP, h, k0, nsteps, rec, roff, rrows, rev, last, acc, done, status):
+    for j in prange(mptr.shape[0]):
+        i = np.int64(j)  # typed-List indices are signed; numba's prange index may not be
+        if nsteps[i] <= 0:
+            continue
+        d, st = _run_chunk(stepf, mptr[i], dptr[i], nsub, qpos[i], qvel[i], ctrl[i],
+                           udata[i], P[i], env[i], seeds[i], kinds[i], CP[i],
+                           cst[i, :nst[i]], RP[i],
+                           h[i], k0[i], nsteps[i], rec[roff[i]:roff[i] + rrows[i]], rev[i],
+                           last[i], acc[i])
+        done[i] = k0[i] + d
+        status[i] = st
+
+
+# One compiled version each (parallel; numba.set_num_threads picks 1 or more threads): numba
+# keys its cache by the Python function, so a serial and a parallel njit of the same
+# function would load each other's machine code (seen here: "2 threads" ran on one).
+_many = njit(cache=True, nogil=True, parallel=True)(_many_impl)
+_pre = njit(cache=True, nogil=True, parallel=True)(_pre_impl)
+_post = njit(cache=True, nogil=True, parallel=True)(_post_impl)
