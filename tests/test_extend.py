@@ -1,0 +1,204 @@
+"""The extension contract, tested from outside the package (as Gymnasium tests a third-party
+env): a user's PD controller (``tests/pd_controller.py``) through every front end, its
+compiled twin, and the errors a user meets."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ftsmc_mj import batch, config, registry, sim
+from ftsmc_mj.controller import ControlOutput
+from ftsmc_mj.validation import ConfigError
+
+ROOT = Path(__file__).resolve().parent.parent
+PD = "tests.pd_controller:PD"
+
+
+@pytest.fixture(scope="module")
+def pd_runs():
+    """60 s of paper-4.2 with the Python PD and its compiled twin."""
+    py = sim.run(config.scenario("paper-4.2", controller=PD))
+    comp = sim.run(config.scenario("paper-4.2", controller="tests.pd_controller:PDCompiled"))
+    return py, comp
+
+
+def test_python_controller_runs_through_sim_run(pd_runs):
+    py, _ = pd_runs
+    assert py.complete and py.controller == "pd"
+    assert py.data.shape == (60000, sim.N_COLS)
+    # the loop's own tracking error: S1 = η − y_d, whatever the controller reports
+    assert np.allclose(py.S1[:, :2], py.eta[:, :2] - py.eta_d[:, :2], rtol=0, atol=1e-12)
+    assert np.isnan(py.D_hat).all() and np.isnan(py.z).all()   # channels it does not have
+    # under eq. 38 limits the hull still converges towards the circle
+    assert np.abs(py.S1[-1, :2]).max() < np.abs(py.S1[0, :2]).max()
+
+
+def test_compiled_twin_matches_python_twin(pd_runs):
+    """The same law compiled and in Python: the same trajectory to ≤ 1e-9 m over 60 s."""
+    py, comp = pd_runs
+    assert comp.complete
+    assert np.abs(comp.eta[:, :2] - py.eta[:, :2]).max() <= 1e-9
+    assert np.abs(comp.eta[:, 2] - py.eta[:, 2]).max() <= 1e-9
+
+
+def test_compiled_user_controller_batched_is_bit_identical(pd_runs):
+    _, comp = pd_runs
+    cfgs = [config.scenario("paper-4.2", controller="pd-compiled", duration=5.0),
+            config.scenario("paper-4.2", duration=5.0)]   # mixed with a built-in
+    res = batch.run_batch(cfgs, nthread=2)
+    assert np.array_equal(res[0].data, comp.data[:5000], equal_nan=True)
+    assert np.array_equal(res[1].data, sim.run(cfgs[1]).data)
+    assert np.array_equal(res[0].extra["acc"][sim.A_N], 5000.0)
+
+
+def test_builtins_bit_identical_to_before_the_registry():
+    """FTSMC and DOB-SMC rows (and every-step accumulators) of 3 s runs, scenarios × plant
+    models, hash to what the code before the registry gave (tests/data/bitident.json)."""
+    ref = json.loads((Path(__file__).with_name("data") / "bitident.json").read_text())["rows"]
+    bad = []
+    for sc in ("paper-4.1", "paper-4.2", "calm"):
+        for m in ("design", "paper", "physical"):
+            for c in ("ftsmc", "dobsmc"):
+                r = sim.run(config.scenario(sc, controller=c, duration=3.0,
+                                            **{"plant.model": m}))
+                key = f"{sc}|{m}|{c}"
+                for k, a in ((key, r.data), (key + "|acc", r.extra["acc"])):
+                    if hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()[:20] \
+                            != ref[k]:
+                        bad.append(k)
+    assert not bad
+
+
+def test_cli_runs_a_user_controller_with_the_builtins_layout(tmp_path):
+    """``run --controller tests.pd_controller:PD --set ctl.kp=...``: the same files, arrays
+    and metric keys as a built-in's run."""
+    outs = {}
+    for name, extra in (("pd", ["--controller", PD, "--set", "ctl.kp=0.05"]),
+                        ("ftsmc", [])):
+        out = tmp_path / name
+        p = subprocess.run([sys.executable, "-m", "ftsmc_mj", "run", "--scenario", "paper-4.2",
+                            "--duration", "2", "--no-figures", "--quiet", "--out", str(out),
+                            *extra], cwd=ROOT, capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0, p.stderr
+        outs[name] = out
+    a, b = outs["pd"], outs["ftsmc"]
+    assert sorted(p.name for p in a.iterdir()) == sorted(p.name for p in b.iterdir())
+    za, zb = np.load(a / "results.npz"), np.load(b / "results.npz")
+    assert sorted(za.files) == sorted(zb.files)
+    assert all(za[k].shape == zb[k].shape for k in za.files)
+    ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (a, b))
+    assert ma["controller"] == "pd" and set(mb) - set(ma) <= {"switching_share_of_tau"}
+    cfg = config.load_toml(a / "config.toml")            # the gains round-trip
+    assert cfg.controller == PD and cfg.gains.kp == 0.05
+    assert np.array_equal(sim.run(cfg).data, za_rows(za), equal_nan=True)
+
+
+def za_rows(z) -> np.ndarray:
+    """The row matrix back from results.npz (t, then the channels in ``sim.CHANNELS``)."""
+    return np.column_stack([z["t"]] + [z[c] for c in sim.CHANNELS])
+
+
+def test_sweep_over_a_user_controller(tmp_path):
+    from ftsmc_mj import sweep
+    jobs = sweep.make_jobs("calm", [("controller", [PD, "ftsmc"])], [0],
+                           fixed={"duration": 0.5})
+    sweep.execute(jobs, tmp_path / "sw", quiet=True)
+    rows = sweep.load_rows(tmp_path / "sw" / "rows")
+    assert sorted(r["controller"] for r in rows) == sorted([PD, "ftsmc"])
+    assert all(r["status"] == 0 for r in rows)
+    keys = [set(k for k in r if k.startswith("rms_error")) for r in rows]
+    assert keys[0] == keys[1] and keys[0]
+
+
+# ------------------------------------------------------------------ errors a user meets
+class NoCompute:
+    def reset(self, eta0, eta_dot0):
+        pass
+
+
+class WrongShape:
+    name = "wrong-shape"
+
+    def reset(self, eta0, eta_dot0):
+        pass
+
+    def compute(self, t, eta, eta_dot, nu, yd, yd_dot, yd_ddot, h):
+        return ControlOutput(np.zeros(2))
+
+
+class GoesNaN(WrongShape):
+    name = "goes-nan"
+
+    def compute(self, t, eta, eta_dot, nu, yd, yd_dot, yd_ddot, h):
+        return ControlOutput(np.full(3, np.nan) if t >= 0.05 else np.zeros(3))
+
+
+def test_unknown_controller_named_with_the_registered_ones():
+    with pytest.raises(ConfigError) as exc:
+        config.scenario("paper-4.2", controller="pdd")
+    assert exc.value.field == "controller" and "ftsmc" in str(exc.value)
+    with pytest.raises(ConfigError, match="cannot import module"):
+        config.scenario("paper-4.2", controller="no_such_pkg.mod:PD")
+    with pytest.raises(ConfigError, match="has no 'Nope'"):
+        config.scenario("paper-4.2", controller="tests.pd_controller:Nope")
+
+
+def test_class_without_compute_refused():
+    with pytest.raises(ConfigError, match="no compute"):
+        config.scenario("paper-4.2", controller="tests.test_extend:NoCompute")
+    with pytest.raises(ConfigError, match="no compute"):
+        sim.Simulation(config.scenario("calm"), NoCompute())
+
+
+def test_unknown_gain_named():
+    with pytest.raises(ConfigError) as exc:
+        config.scenario("paper-4.2", controller=PD, **{"ctl.kq": 1.0})
+    assert exc.value.field == "gains.kq" and "kp" in str(exc.value)
+    with pytest.raises(ConfigError) as exc:
+        config.scenario("paper-4.2", controller=PD, **{"gains.kp": -1.0})
+    assert exc.value.field == "gains.kp"
+
+
+def test_bad_outputs_stop_at_the_failing_step_with_rows_kept():
+    r = sim.run(config.scenario("calm", duration=0.2), WrongShape())
+    assert r.status == sim.STATUS_BAD_OUTPUT and "ControlOutput.tau_cmd" in r.message
+    assert "shape (3,)" in r.message and len(r.t) == 0
+    r = sim.run(config.scenario("calm", duration=0.2), GoesNaN())
+    assert r.status == sim.STATUS_BAD_OUTPUT and "finite" in r.message
+    assert len(r.t) == 50 and r.t[-1] == pytest.approx(0.049)
+
+
+def test_a_plain_tau_and_a_decorated_registration():
+    @dataclass(frozen=True, kw_only=True)
+    class HoldGains:
+        x: float = 0.0
+
+    @registry.register_controller("hold-test", gains=HoldGains, description="holds τ")
+    class Hold:
+        def __init__(self, gains=None, model=None):
+            self.tau = np.array([gains.x, 0.0, 0.0])
+
+        def reset(self, eta0, eta_dot0):
+            pass
+
+        def compute(self, t, eta, eta_dot, nu, yd, yd_dot, yd_ddot, h):
+            return self.tau          # a bare τ is accepted
+
+    try:
+        assert "hold-test" in registry.names()
+        assert registry.describe("hold-test") == "holds τ"
+        r = sim.run(config.scenario("calm", controller="hold-test", duration=0.1,
+                                    **{"gains.x": 1e6}))
+        assert r.complete and np.all(r.tau_cmd[:, 0] == 1e6)
+        with pytest.raises(ConfigError, match="built-in"):
+            registry.register_controller("ftsmc", cls=Hold)
+    finally:
+        registry.unregister("hold-test")
