@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ftsmc_mj.hydro import n2b3, wrap_angle
+from ftsmc_mj.hydro import b2n3, design_f3, mv3, n2b3, wrap_angle
 from ftsmc_mj.plant import plant_post_step, plant_pre_step
 from ftsmc_mj.rows import (
     A_LAST_BAD,
@@ -109,7 +109,22 @@ def py_pre(k, h, qpos, qvel, RP, wk) -> None:
 
 
 @njit(cache=True, nogil=True)
-def _finish_pre(k, h, qpos, qvel, ctrl, udata, P, gust, rec, rec_every, last, acc, wk) -> int:
+def _model_error(MP, c, s, u, v, r, cmd):
+    """D(controller's model) − D(plant's model) of eq. 8 for the same η̈ (tuple):
+    (f_p − f_c) + R (M_p⁻¹ − M_c⁻¹) ν̂, with ``MP`` = [on, M_p⁻¹, D_p, M_c⁻¹, D_c]."""
+    Mp, Dp = MP[1:10].reshape(3, 3), MP[10:19].reshape(3, 3)
+    Mc, Dc = MP[19:28].reshape(3, 3), MP[28:37].reshape(3, 3)
+    fp = design_f3(Mp, Dp, c, s, u, v, r)
+    fc = design_f3(Mc, Dc, c, s, u, v, r)
+    gp = mv3(Mp, cmd[0], cmd[1], cmd[2])
+    gc = mv3(Mc, cmd[0], cmd[1], cmd[2])
+    d = b2n3(c, s, gp[0] - gc[0], gp[1] - gc[1], gp[2] - gc[2])
+    return (fp[0] - fc[0] + d[0], fp[1] - fc[1] + d[1], fp[2] - fc[2] + d[2])
+
+
+@njit(cache=True, nogil=True)
+def _finish_pre(k, h, qpos, qvel, ctrl, udata, P, gust, MP, rec, rec_every, last, acc,
+                wk) -> int:
     """After the controller wrote ``wk[W_COUT:]``: the plant's ctrl and wind, row ``last``
     (recorded to ``rec`` when k % rec_every == 0), metric accumulators. Returns STATUS_OK or
     STATUS_BAD_CMD (nothing recorded for step k)."""
@@ -121,6 +136,12 @@ def _finish_pre(k, h, qpos, qvel, ctrl, udata, P, gust, rec, rec_every, last, ac
     t = k * h
     if plant_pre_step(P, gust, qpos, qvel, ctrl, udata, cout[0:3], zero3, pout) != 0:
         return STATUS_BAD_CMD
+    if MP[0] != 0.0:  # the controller's model is not the plant's: D of eq. 8 is its own
+        psi = eta[2]
+        dm = _model_error(MP, math.cos(psi), math.sin(psi), pout[0], pout[1], pout[2],
+                          cout[0:3])
+        for i in range(3):
+            pout[15 + i] += dm[i]
     last[0] = t
     for i in range(3):
         last[C_ETA + i] = eta[i]
@@ -149,8 +170,8 @@ def _finish_pre(k, h, qpos, qvel, ctrl, udata, P, gust, rec, rec_every, last, ac
 
 
 @njit(cache=True, nogil=True)
-def step_pre(k, h, qpos, qvel, ctrl, udata, P, gust, kind, CP, cstate, RP, rec, rec_every,
-             last, acc, wk) -> int:
+def step_pre(k, h, qpos, qvel, ctrl, udata, P, gust, kind, CP, cstate, RP, MP, rec,
+             rec_every, last, acc, wk) -> int:
     """Control step k up to MuJoCo's step: inputs, the compiled controller ``kind``, then
     ``_finish_pre``. ``wk`` is scratch (``rows.WORK``, its zero part left zero)."""
     py_pre(k, h, qpos, qvel, RP, wk)
@@ -160,7 +181,8 @@ def step_pre(k, h, qpos, qvel, ctrl, udata, P, gust, kind, CP, cstate, RP, rec, 
                       wk[W_ETA_DOT:W_ETA_DOT + 3], wk[W_NU:W_NU + 3], wk[W_YD:W_YD + 3],
                       wk[W_YD + 3:W_YD + 6], wk[W_YD + 6:W_YD + 9], h,
                       wk[W_COUT:W_COUT + N_OUT])
-    return _finish_pre(k, h, qpos, qvel, ctrl, udata, P, gust, rec, rec_every, last, acc, wk)
+    return _finish_pre(k, h, qpos, qvel, ctrl, udata, P, gust, MP, rec, rec_every, last, acc,
+                       wk)
 
 
 @njit(cache=True, nogil=True)
@@ -179,13 +201,14 @@ def step_post(k, P, env, seed, qpos, qvel) -> int:
 
 
 @njit(cache=True, nogil=True)
-def py_post(stepf, mptr, dptr, nsub, k, h, qpos, qvel, ctrl, udata, P, env, seed, rec,
+def py_post(stepf, mptr, dptr, nsub, k, h, qpos, qvel, ctrl, udata, P, env, seed, MP, rec,
             rec_every, last, acc, wk) -> int:
     """A Python controller's step after its ``compute`` wrote ``wk[W_COUT:]``: the rest of
     step k (``_finish_pre``, MuJoCo, ``step_post``). z is NaN (no compiled state)."""
     for i in range(3):
         last[C_Z + i] = np.nan
-    st = _finish_pre(k, h, qpos, qvel, ctrl, udata, P, env[0], rec, rec_every, last, acc, wk)
+    st = _finish_pre(k, h, qpos, qvel, ctrl, udata, P, env[0], MP, rec, rec_every, last, acc,
+                     wk)
     if st != STATUS_OK:
         return st
     if stepf(mptr, dptr, nsub) != 0:
@@ -195,7 +218,7 @@ def py_post(stepf, mptr, dptr, nsub, k, h, qpos, qvel, ctrl, udata, P, env, seed
 
 @njit(cache=True, nogil=True)
 def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, kind, CP, cstate,
-               RP, h, k0, nsteps, rec, rec_every, last, acc):
+               RP, MP, h, k0, nsteps, rec, rec_every, last, acc):
     """Run ``nsteps`` control periods from step ``k0``; returns (steps done, status).
 
     ``env[0]`` is the gust speed (in/out). Rows with k % rec_every == 0 go to ``rec`` at row
@@ -205,7 +228,7 @@ def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k
     wk = np.zeros(W_SIZE)
     for j in range(nsteps):
         k = k0 + j
-        if step_pre(k, h, qpos, qvel, ctrl, udata, P, env[0], kind, CP, cstate, RP, rec,
+        if step_pre(k, h, qpos, qvel, ctrl, udata, P, env[0], kind, CP, cstate, RP, MP, rec,
                     rec_every, last, acc, wk) != STATUS_OK:
             return j, STATUS_BAD_CMD
         if stepf(mptr, dptr, nsub) != 0:
@@ -216,12 +239,13 @@ def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k
     return nsteps, STATUS_OK
 
 
-def _pre_impl(k, idx, h, qpos, qvel, ctrl, udata, P, env, kinds, CP, cst, nst, RP, rec, roff,
-              rrows, rev, last, acc, wk, status, done):
+def _pre_impl(k, idx, h, qpos, qvel, ctrl, udata, P, env, kinds, CP, cst, nst, RP, MP, rec,
+              roff, rrows, rev, last, acc, wk, status, done):
     for j in prange(idx.shape[0]):
         i = idx[j]
         st = step_pre(k, h[i], qpos[i], qvel[i], ctrl[i], udata[i], P[i], env[i, 0],
-                      kinds[i], CP[i], cst[i, :nst[i]], RP[i], rec[roff[i]:roff[i] + rrows[i]],
+                      kinds[i], CP[i], cst[i, :nst[i]], RP[i], MP[i],
+                      rec[roff[i]:roff[i] + rrows[i]],
                       rev[i], last[i], acc[i], wk[i])
         if st != STATUS_OK:
             status[i] = st
@@ -244,15 +268,15 @@ def _post_impl(k, idx, P, env, seeds, qpos, qvel, warn, status, done):
 
 
 def _many_impl(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seeds, kinds, CP, cst,
-               nst, RP, h, k0, nsteps, rec, roff, rrows, rev, last, acc, done, status):
+               nst, RP, MP, h, k0, nsteps, rec, roff, rrows, rev, last, acc, done, status):
     for j in prange(mptr.shape[0]):
         i = np.int64(j)  # typed-List indices are signed; numba's prange index may not be
         if nsteps[i] <= 0:
             continue
         d, st = _run_chunk(stepf, mptr[i], dptr[i], nsub, qpos[i], qvel[i], ctrl[i],
                            udata[i], P[i], env[i], seeds[i], kinds[i], CP[i],
-                           cst[i, :nst[i]], RP[i],
-                           h[i], k0[i], nsteps[i], rec[roff[i]:roff[i] + rrows[i]], rev[i],
+                           cst[i, :nst[i]], RP[i], MP[i], h[i], k0[i], nsteps[i],
+                           rec[roff[i]:roff[i] + rrows[i]], rev[i],
                            last[i], acc[i])
         done[i] = k0[i] + d
         status[i] = st

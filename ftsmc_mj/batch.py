@@ -131,6 +131,7 @@ class BatchRun:
             self.CP[i, :len(s.controller.P)] = s.controller.P
             self.cst[i, :len(s.controller.state)] = s.controller.state
         self.RP = np.array([c.reference.packed() for c in self.cfgs])
+        self.MP = np.array([s._MP for s in sims])
         self.h = np.array([s.h for s in sims])
         self.seeds = np.array([s.plant.seed for s in sims], dtype=np.uint64)
         self.env = np.zeros((n, 1))
@@ -222,7 +223,8 @@ class BatchRun:
                 k0 = self.done.copy()
                 self.loop._many(step, self.mptr, self.dptr, self.nsub, self.qpos, self.qvel,
                                 self.ctrl, self.udata, self.P, self.env, self.seeds,
-                                self.kinds, self.CP, self.cst, self.nst, self.RP, self.h, k0,
+                                self.kinds, self.CP, self.cst, self.nst, self.RP, self.MP,
+                                self.h, k0,
                                 np.minimum(left, chunk), self.rec, self.roff, self.rrows,
                                 self.rev, self.last, self.acc, self.done, self.status)
                 if progress is not None:
@@ -252,7 +254,8 @@ class BatchRun:
     def _lockstep(self, pre, post, b, warn, idx, k, stop, progress) -> None:
         while idx.size and not stop:
             pre(k, idx, self.h, self.qpos, self.qvel, self.ctrl, self.udata, self.P,
-                self.env, self.kinds, self.CP, self.cst, self.nst, self.RP, self.rec, self.roff,
+                self.env, self.kinds, self.CP, self.cst, self.nst, self.RP, self.MP, self.rec,
+                self.roff,
                 self.rrows, self.rev, self.last, self.acc, self.wk, self.status, self.done)
             if self.status[idx].any():
                 idx = idx[self.status[idx] == sim.STATUS_OK]

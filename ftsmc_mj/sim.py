@@ -195,6 +195,7 @@ class Simulation:
                               "in the Python loop", stacklevel=2)
         self._step = native.step_function()
         self._RP = cfg.reference.packed()
+        self._MP = model_error_params(cfg)
         self.last = np.zeros(N_COLS)
         self._wk = np.zeros(W_SIZE)
         self.reset()
@@ -258,7 +259,8 @@ class Simulation:
                 self._step, pl.model._address, pl.data._address, pl.n_sub, pl.data.qpos,
                 pl.data.qvel, pl.data.ctrl, pl.data.userdata, pl.P, self._env,
                 np.uint64(pl.seed), self.kind, self.controller.P, self.controller.state,
-                self._RP, pl.h, self.k, int(nsteps), rec, rec_every, self.last, self.acc)
+                self._RP, self._MP, pl.h, self.k, int(nsteps), rec, rec_every, self.last,
+                self.acc)
         else:
             done, status, detail = self._python_chunk(int(nsteps), rec, rec_every)
         self.k += done
@@ -282,8 +284,8 @@ class Simulation:
         eta, eta_dot, nu = wk[W_ETA:W_ETA + 3], wk[W_ETA_DOT:W_ETA_DOT + 3], wk[W_NU:W_NU + 3]
         yd, yd1, yd2 = wk[W_YD:W_YD + 3], wk[W_YD + 3:W_YD + 6], wk[W_YD + 6:W_YD + 9]
         cout = wk[W_COUT:W_COUT + N_OUT]
-        compute, step, RP, env, last, acc = ctl.compute, self._step, self._RP, self._env, \
-            self.last, self.acc
+        compute, step, RP, MP, env, last, acc = ctl.compute, self._step, self._RP, self._MP, \
+            self._env, self.last, self.acc
         pre, post = lp.py_pre, lp.py_post
         for j in range(nsteps):
             k = self.k + j
@@ -300,7 +302,7 @@ class Simulation:
                 out.packed(cout)
             except ConfigError as exc:
                 return j, STATUS_BAD_OUTPUT, str(exc)
-            st = post(step, mptr, dptr, nsub, k, h, qpos, qvel, ctrl, udata, P, env, seed,
+            st = post(step, mptr, dptr, nsub, k, h, qpos, qvel, ctrl, udata, P, env, seed, MP,
                       rec, rec_every, last, acc, wk)
             if st != STATUS_OK:
                 return (j if st == STATUS_BAD_CMD else j + 1), st, ""
@@ -322,6 +324,21 @@ class Simulation:
         self.last[:] = st["last"]
         self.acc[:] = st["acc"]
         self.status = STATUS_OK
+
+
+def model_error_params(cfg: Config) -> np.ndarray:
+    """[on, M_p⁻¹, D_p, M_c⁻¹, D_c] for the loop's D_true (eq. 8) when the controller's model
+    (``config.controller_model``) is not the plant's; all zeros (off) when it is."""
+    from .config import controller_model
+    MP = np.zeros(37)
+    mc = controller_model(cfg)
+    if mc is cfg.vessel:
+        return MP
+    MP[0] = 1.0
+    for off, v in ((1, cfg.vessel), (19, mc)):
+        MP[off:off + 9] = np.linalg.inv(v.M_array).ravel()
+        MP[off + 9:off + 18] = v.D_array.ravel()
+    return MP
 
 
 def _is_3(x: Any) -> bool:

@@ -202,3 +202,51 @@ def test_a_plain_tau_and_a_decorated_registration():
             registry.register_controller("ftsmc", cls=Hold)
     finally:
         registry.unregister("hold-test")
+
+
+# ------------------------------------------------------------------ model mismatch
+def test_controller_model_apart_from_the_plant(monkeypatch):
+    """``model.*`` changes the M and D the controller is given, never the plant's."""
+    base = config.scenario("paper-4.2", duration=2.0)
+    off = config.apply_overrides(base, {"model.mass_scale": 1.2, "model.damping_scale": 0.5})
+    s0, s1 = sim.Simulation(base), sim.Simulation(off)
+    M = np.array(base.vessel.M)
+    assert np.array_equal(s1.controller.model.M_array, 1.2 * M)
+    assert np.array_equal(s1.controller.model.D_array, 0.5 * np.array(base.vessel.D))
+    assert np.array_equal(s1.plant.P, s0.plant.P)              # the plant is untouched
+    assert not np.array_equal(s1.controller.P, s0.controller.P)
+    r0, r1 = sim.run(base), sim.run(off)
+    assert r1.complete and not np.array_equal(r0.eta, r1.eta)
+    # D_true is eq. 8 against the controller's f and g, so the model error is part of the
+    # disturbance its observer estimates: D_c − D_p = (f_p − f_c) + R (M_p⁻¹ − M_c⁻¹) ν̂.
+    # The recording does not feed back, so the same run recorded against the plant's
+    # model has the same trajectory and differs only by that term (numpy transcription).
+    monkeypatch.setattr(sim, "model_error_params", lambda cfg: np.zeros(37))
+    rp = sim.run(off)
+    assert np.array_equal(rp.eta, r1.eta) and not np.array_equal(rp.D_true, r1.D_true)
+    Mp, Dp = np.array(base.vessel.M), np.array(base.vessel.D)
+    Mc, Dc = 1.2 * Mp, 0.5 * Dp
+    psi = r1.eta[:, 2]
+    c, s = np.cos(psi), np.sin(psi)
+
+    def ned(b):
+        return np.c_[c * b[:, 0] - s * b[:, 1], s * b[:, 0] + c * b[:, 1], b[:, 2]]
+    f_p = -ned((np.linalg.inv(Mp) @ Dp @ r1.nu.T).T)
+    f_c = -ned((np.linalg.inv(Mc) @ Dc @ r1.nu.T).T)
+    g_d = ned(((np.linalg.inv(Mp) - np.linalg.inv(Mc)) @ r1.tau_cmd.T).T)
+    expect = rp.D_true + f_p - f_c + g_d
+    assert np.allclose(r1.D_true, expect, rtol=1e-9, atol=1e-9 * np.abs(expect).max())
+    exact = config.apply_overrides(base, {"model.mass_scale": 1.0, "model.M": base.vessel.M})
+    assert np.array_equal(sim.run(exact).data, r0.data)       # an explicit exact model
+
+
+@pytest.mark.parametrize("over, field", [
+    ({"model.mass_scale": 0.0}, "model.mass_scale"),
+    ({"model.damping_scale": -1.0}, "model.damping_scale"),
+    ({"model.M": [[1, 0, 0], [0, 1, 0], [0, 0, -1]]}, "model.M"),
+    ({"model.D": [[1, 2]]}, "model.D"),
+])
+def test_bad_controller_model_refused(over, field):
+    with pytest.raises(ConfigError) as exc:
+        sim.Simulation(config.scenario("calm", **over))
+    assert exc.value.field == field
