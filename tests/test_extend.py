@@ -250,3 +250,34 @@ def test_bad_controller_model_refused(over, field):
     with pytest.raises(ConfigError) as exc:
         sim.Simulation(config.scenario("calm", **over))
     assert exc.value.field == field
+
+
+def test_entry_point_plugin_registers_its_controller(tmp_path, monkeypatch):
+    """An installed package that declares ``[project.entry-points."ftsmc_mj.controllers"]``
+    adds its controller to ``registry.names()`` without being imported by the user."""
+    pkg = tmp_path / "site"
+    (pkg / "ftsmc_plugin_demo").mkdir(parents=True)
+    (pkg / "ftsmc_plugin_demo" / "__init__.py").write_text(
+        "import numpy as np\n"
+        "from ftsmc_mj.controller import ControlOutput\n"
+        "class Zero:\n"
+        "    '''applies no force'''\n"
+        "    def reset(self, eta0, eta_dot0): pass\n"
+        "    def compute(self, t, eta, eta_dot, nu, yd, yd_dot, yd_ddot, h):\n"
+        "        return ControlOutput(np.zeros(3))\n")
+    dist = pkg / "ftsmc_plugin_demo-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: ftsmc-plugin-demo\n"
+                                   "Version: 0.1\n")
+    (dist / "entry_points.txt").write_text("[ftsmc_mj.controllers]\n"
+                                           "zero-demo = ftsmc_plugin_demo:Zero\n")
+    monkeypatch.syspath_prepend(str(pkg))
+    monkeypatch.setattr(registry, "_loaded", False)
+    try:
+        assert "zero-demo" in registry.names()
+        assert registry.get("zero-demo").source == "entry point"
+        assert registry.describe("zero-demo") == "applies no force"
+        r = sim.run(config.scenario("calm", controller="zero-demo", duration=0.05))
+        assert r.complete and np.all(r.tau == 0.0)
+    finally:
+        registry.unregister("zero-demo")
