@@ -37,11 +37,11 @@ from numba import njit
 from .hydro import design_f3, mv3, n2b3, wrap_angle
 from .params import VesselParams
 from .registry import register_controller
+from .rows import N_OUT, Layout
 from .validation import ConfigError, check_choice, check_int, check_nonneg, check_number
 
 DIAG3 = tuple[float, float, float]
 
-N_OUT = 15  # tau_cmd, D_hat, S, S1, S2  (3 each)
 
 
 def _diag(field: str, value) -> DIAG3:
@@ -168,11 +168,16 @@ def _switch(s: float, phi: float) -> float:
     return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
 
 
-# packed FTSMC parameter layout
-F_K, F_BETA, F_EPS, F_A1, F_B1, F_DELTA, F_MU = 0, 3, 6, 9, 12, 15, 18
-F_PQ, F_PQ1, F_PQ2, F_SING, F_FLOOR, F_PHI = 21, 22, 23, 24, 25, 26
-F_MINV, F_D, F_M = 27, 36, 45
-F_SIZE = 54
+#: the FTSMC's packed parameters P: the one declaration (``FTSMC.pack`` fills it by name)
+FTSMC_P = Layout(("K", 3), ("beta", 3), ("eps", 3), ("alpha1", 3), ("beta1", 3), ("delta", 3),
+                 ("mu", 3), ("pq", 1), ("pq1", 1), ("pq2", 1), ("singular", 1), ("floor", 1),
+                 ("phi", 1), ("Minv", 9), ("D", 9), ("M", 9))
+_o = FTSMC_P.offset
+F_K, F_BETA, F_EPS, F_A1, F_B1 = _o["K"], _o["beta"], _o["eps"], _o["alpha1"], _o["beta1"]
+F_DELTA, F_MU, F_PQ, F_PQ1, F_PQ2 = _o["delta"], _o["mu"], _o["pq"], _o["pq1"], _o["pq2"]
+F_SING, F_FLOOR, F_PHI = _o["singular"], _o["floor"], _o["phi"]
+F_MINV, F_D, F_M = _o["Minv"], _o["D"], _o["M"]
+F_SIZE = FTSMC_P.size
 
 
 @njit(cache=True, nogil=True)
@@ -235,9 +240,14 @@ def ftsmc_kernel(P: np.ndarray, z: np.ndarray, t: float, eta: np.ndarray, eta_do
     out[0], out[1], out[2] = mv3(M, b0, b1, b2)
 
 
-# packed DOB-SMC parameter layout
-B_LAM, B_L, B_K, B_ETA, B_PHI, B_MINV, B_D, B_M = 0, 3, 6, 9, 12, 13, 22, 31
-B_SIZE = 40
+#: the DOB-SMC's packed parameters P: the one declaration (``DOBSMC.pack`` fills it by name)
+DOBSMC_P = Layout(("lam", 3), ("L", 3), ("k", 3), ("eta", 3), ("phi", 1), ("Minv", 9), ("D", 9),
+                  ("M", 9))
+_o = DOBSMC_P.offset
+B_LAM, B_L, B_K, B_ETA, B_PHI = _o["lam"], _o["L"], _o["k"], _o["eta"], _o["phi"]
+B_MINV, B_D, B_M = _o["Minv"], _o["D"], _o["M"]
+B_SIZE = DOBSMC_P.size
+del _o
 
 
 @njit(cache=True, nogil=True)
@@ -449,15 +459,10 @@ class FTSMC(CompiledController):
     def pack(self) -> np.ndarray:
         g = self.gains
         Minv, D, M = _model_arrays(self.model)
-        P = np.zeros(F_SIZE)
-        P[F_K:F_K + 3], P[F_BETA:F_BETA + 3], P[F_EPS:F_EPS + 3] = g.K, g.beta, g.eps
-        P[F_A1:F_A1 + 3], P[F_B1:F_B1 + 3] = g.alpha1, g.beta1
-        P[F_DELTA:F_DELTA + 3], P[F_MU:F_MU + 3] = g.delta, g.mu
-        P[F_PQ], P[F_PQ1], P[F_PQ2] = g.p / g.q, g.p1 / g.q1, g.p2 / g.q2
-        P[F_SING] = 0.0 if g.singular == "paper" else 1.0
-        P[F_FLOOR], P[F_PHI] = g.s1_floor, g.boundary_layer
-        P[F_MINV:F_MINV + 9], P[F_D:F_D + 9], P[F_M:F_M + 9] = Minv, D, M
-        return P
+        return FTSMC_P.pack(K=g.K, beta=g.beta, eps=g.eps, alpha1=g.alpha1, beta1=g.beta1,
+                            delta=g.delta, mu=g.mu, pq=g.p / g.q, pq1=g.p1 / g.q1,
+                            pq2=g.p2 / g.q2, singular=0.0 if g.singular == "paper" else 1.0,
+                            floor=g.s1_floor, phi=g.boundary_layer, Minv=Minv, D=D, M=M)
 
     def initial_state(self, eta0, eta_dot0) -> np.ndarray:
         """z(0) = x2(0) = η̇(0) (eq. 35), so S(0) = 0."""
@@ -483,12 +488,8 @@ class DOBSMC(CompiledController):
     def pack(self) -> np.ndarray:
         g = self.gains
         Minv, D, M = _model_arrays(self.model)
-        P = np.zeros(B_SIZE)
-        P[B_LAM:B_LAM + 3], P[B_L:B_L + 3], P[B_K:B_K + 3], P[B_ETA:B_ETA + 3] = \
-            g.lam, g.L, g.k, g.eta
-        P[B_PHI] = g.boundary_layer
-        P[B_MINV:B_MINV + 9], P[B_D:B_D + 9], P[B_M:B_M + 9] = Minv, D, M
-        return P
+        return DOBSMC_P.pack(lam=g.lam, L=g.L, k=g.k, eta=g.eta, phi=g.boundary_layer,
+                             Minv=Minv, D=D, M=M)
 
     def initial_state(self, eta0, eta_dot0) -> np.ndarray:
         """ζ(0) = −L η̇(0), so D̂(0) = 0."""

@@ -32,6 +32,28 @@ def _layout(spec: tuple[tuple[str, int], ...]) -> tuple[dict[str, int], int]:
     return out, off
 
 
+class Layout:
+    """A packed float64 vector declared once as ``(name, size)`` pairs: ``offset[name]`` for
+    the kernels (bind them to module-level ints, which numba treats as constants) and
+    ``pack(**values)`` for Python, which refuses a missing, unknown or wrongly sized entry."""
+
+    def __init__(self, *spec: tuple[str, int]) -> None:
+        self.spec = spec
+        self.offset, self.size = _layout(spec)
+
+    def pack(self, **values) -> np.ndarray:
+        names = [n for n, _ in self.spec]
+        if set(values) != set(names):
+            raise KeyError(f"layout needs exactly {names}; got {sorted(values)}")
+        out = np.zeros(self.size)
+        for name, n in self.spec:
+            a = np.ravel(np.asarray(values[name], dtype=float))
+            if a.size != n:
+                raise ValueError(f"layout entry {name} needs {n} numbers, got {a.size}")
+            out[self.offset[name]:self.offset[name] + n] = a
+        return out
+
+
 #: every-step metric accumulators: (name, size)
 ACC, A_SIZE = _layout((("sum_S1", 3), ("max_S1", 3), ("sum_Dt_late", 3), ("sum_Dt", 3),
                        ("tv_tau", 3), ("prev_tau", 3), ("sat", 3), ("last_bad", 3),
