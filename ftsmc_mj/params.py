@@ -42,7 +42,9 @@ def _as_matrix(name: str, value) -> np.ndarray:
 
 @dataclass(frozen=True, kw_only=True)
 class VesselParams:
-    """The 3-DOF vessel of the paper (Section 4, Table 1, eq. 29–31).
+    """A 3-DOF vessel; the defaults are the paper's tanker (Section 4, Table 1, eq. 29–31).
+
+    Named presets (the tanker, Fossen's supply vessel): ``ftsmc_mj.vessels.preset``.
 
     Attributes:
         mass: rigid-body mass m (kg). Paper: 6.3e7.
@@ -56,6 +58,12 @@ class VesselParams:
             the same motion (the added-mass shaping removes it, see ``hydro.mass_shaping``);
             the default uses a radius of gyration of 0.25 L, a textbook value for tankers
             (Fossen 2011, §7.1), only so that MuJoCo's own numbers look physical.
+        name: a label (``vessels.PRESETS`` names the built-in vessels; the default is the
+            paper's tanker). Informative only: the numbers are the other fields.
+        windage_height_front, windage_height_lat: mean heights (m) of the projected
+            above-water areas, so that ``vessels.windage`` gives A_F = h_F B and A_L = h_L L
+            (scaling with the hull). Tanker: 8 m and 8 m (the wind-current note's A_F = 8 B,
+            A_L = 8 L for a loaded tanker).
     """
 
     mass: float = 6.3e7
@@ -64,8 +72,15 @@ class VesselParams:
     M: tuple[tuple[float, ...], ...] = PAPER_M
     D: tuple[tuple[float, ...], ...] = PAPER_D
     Iz_rb: float = field(default=6.3e7 * (0.25 * 185.0) ** 2)
+    name: str = "tanker"
+    windage_height_front: float = 8.0
+    windage_height_lat: float = 8.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not (1 <= len(self.name) <= 64):
+            raise ConfigError("vessel.name", "must be a string of 1 to 64 characters", self.name)
+        check_range("vessel.windage_height_front", self.windage_height_front, 1e-3, 100.0)
+        check_range("vessel.windage_height_lat", self.windage_height_lat, 1e-3, 100.0)
         check_positive("vessel.mass", self.mass)
         check_positive("vessel.length", self.length)
         check_positive("vessel.beam", self.beam)

@@ -1,0 +1,133 @@
+"""Vessels as data: the supply-vessel preset in MuJoCo against Fossen's published model
+integrated independently, the tanker unchanged, windage areas that follow L and B."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from ftsmc_mj import vessels
+from ftsmc_mj.params import CurrentParams, PlantParams, VesselParams, WindParams
+from ftsmc_mj.plant import Plant
+from ftsmc_mj.validation import ConfigError
+
+# Fossen (2021), App. D / PythonVehicleSimulator vehicles/supply.py, typed in again here:
+# m = 6000 t, L = 76.2 m, g = 9.81, bis system with T⁻¹ = diag(1, 1, L).
+MASS, LENGTH, G = 6000.0e3, 76.2, 9.81
+MBIS = np.array([[1.1274, 0, 0], [0, 1.8902, -0.0744], [0, -0.0744, 0.1278]])
+DBIS = np.array([[0.0358, 0, 0], [0, 0.1183, -0.0124], [0, -0.0041, 0.0308]])
+TINV = np.diag([1.0, 1.0, LENGTH])
+M_PUB = MASS * TINV @ MBIS @ TINV
+D_PUB = MASS * math.sqrt(G / LENGTH) * TINV @ DBIS @ TINV
+
+SEG = 2.5  # s, τ constant over each segment
+T_END = 30.0
+
+
+def fossen_supply_ivp(eta0, nu0, tau_seg):
+    """M ν̇ + D ν = τ, η̇ = R(ψ) ν (MSS supply.m's model) by DOP853, tol 1e-12."""
+    Minv = np.linalg.inv(M_PUB)
+
+    def rhs(t, x, tau):
+        psi, nu = x[2], x[3:]
+        c, s = math.cos(psi), math.sin(psi)
+        eta_dot = [c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2]]
+        return np.concatenate([eta_dot, Minv @ (tau - D_PUB @ nu)])
+
+    x = np.concatenate([eta0, nu0])
+    for i, tau in enumerate(tau_seg):
+        sol = solve_ivp(rhs, (i * SEG, (i + 1) * SEG), x, method="DOP853", rtol=1e-12,
+                        atol=1e-12, args=(tau,))
+        x = sol.y[:, -1]
+    return x
+
+
+def test_supply_preset_moves_like_fossens_model():
+    """30 s of random piecewise-constant τ (up to the vessel's thrust: ±0.8 MN surge, ±0.4 MN
+    sway, yaw one-signed so ψ turns > 1 rad) from a moving start: the MuJoCo hull ends within
+    1 mm and 1e-6 rad of the independent integration."""
+    rng = np.random.default_rng(76)
+    pl = Plant(vessel=vessels.preset("supply"), wind=WindParams(enabled=False),
+               current=CurrentParams(enabled=False), plant=PlantParams(model="paper"))
+    eta0 = np.array([10.0, -4.0, 0.4])
+    nu0 = np.array([1.2, -0.3, 0.01])
+    c, s = math.cos(eta0[2]), math.sin(eta0[2])
+    pl.reset(eta0, [c * nu0[0] - s * nu0[1], s * nu0[0] + c * nu0[1], nu0[2]])
+    n_seg = int(round(T_END / SEG))
+    n_per = int(round(SEG / pl.h))
+    tau_seg = rng.uniform(-1, 1, (n_seg, 3)) * [8e5, 4e5, 1e7]
+    tau_seg[:, 2] = rng.uniform(1.5e7, 3e7, n_seg)
+    states, _ = pl.run_open_loop(np.repeat(tau_seg, n_per, axis=0))
+    x = fossen_supply_ivp(eta0, nu0, tau_seg)
+    final = states[-1]
+    assert abs(final[2] - eta0[2]) > 1.0, "the test must turn the hull by more than 1 rad"
+    assert np.hypot(*(final[:2] - eta0[:2])) > 20.0, "and move it"
+    assert np.abs(final[:2] - x[:2]).max() <= 1e-3
+    assert abs(final[2] - x[2]) <= 1e-6
+
+
+def test_supply_preset_numbers():
+    v = vessels.preset("supply")
+    assert np.allclose(v.M_array, M_PUB, rtol=1e-15, atol=0)
+    assert np.allclose(v.D_array, D_PUB, rtol=1e-15, atol=0)
+    assert (v.mass, v.length, v.name) == (MASS, LENGTH, "supply")
+    # a few entries by hand: M33 = m L² 0.1278, D23 = m √(g/L) L (−0.0124)
+    assert v.M[2][2] == pytest.approx(6.0e6 * 76.2**2 * 0.1278, rel=1e-14)
+    assert v.D[1][2] == pytest.approx(6.0e6 * math.sqrt(9.81 / 76.2) * 76.2 * -0.0124,
+                                      rel=1e-14)
+    assert v.D[1][2] != v.D[2][1]  # the published D is not symmetric
+
+
+def test_tanker_preset_is_the_paper_default():
+    assert vessels.preset("tanker") == VesselParams()
+    assert vessels.preset() == VesselParams()
+    assert VesselParams().name == "tanker"
+
+
+def test_windage_scales_with_length_and_beam():
+    w = WindParams()
+    assert vessels.windage(vessels.preset("tanker")) == (w.area_front, w.area_lat)  # exact
+    sup = vessels.preset("supply")
+    af, al = vessels.windage(sup)
+    assert af == pytest.approx(238.45 / 19.0 * sup.beam)
+    assert al == pytest.approx(339.2 / 80.0 * sup.length)
+    big = VesselParams(length=2 * 185.0, beam=3 * 39.2)
+    assert vessels.windage(big) == pytest.approx((3 * w.area_front, 2 * w.area_lat))
+
+
+def test_wind_coefficients_of_the_tanker_are_the_defaults():
+    w = WindParams()
+    assert vessels.WIND_COEFFICIENTS["tanker"] == {"cdt": w.cdt, "cdl_af_bow": w.cdl_af_bow,
+                                                   "cdl_af_stern": w.cdl_af_stern,
+                                                   "delta": w.delta}
+    assert set(vessels.WIND_COEFFICIENTS) == set(vessels.PRESETS)
+    for coeffs in vessels.WIND_COEFFICIENTS.values():
+        WindParams(**coeffs)  # valid
+
+
+def test_presets_listed_and_valid():
+    assert list(vessels.PRESETS) == ["tanker", "supply"]
+    for name in vessels.PRESETS:
+        v = vessels.preset(name)
+        assert v.name == name
+        assert np.all(np.linalg.eigvalsh(v.M_array) > 0)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"name": ""}, "vessel.name"),
+    ({"name": 3}, "vessel.name"),
+    ({"windage_height_front": 0.0}, "vessel.windage_height_front"),
+    ({"windage_height_lat": float("nan")}, "vessel.windage_height_lat"),
+])
+def test_bad_vessel_fields_name_the_field(kwargs, field):
+    with pytest.raises(ConfigError) as ei:
+        VesselParams(**kwargs)
+    assert ei.value.field == field
+
+
+def test_unknown_preset_names_the_field():
+    with pytest.raises(ConfigError, match="vessel.name.*tanker.*supply"):
+        vessels.preset("trawler")
