@@ -86,6 +86,15 @@ H_FIXED, H_PATH, H_WAYPOINTS = 0, 1, 2
 #: waypoint-record offsets (see the module docstring)
 W_CLOSED, W_NSEG, W_T, W_TURN, W_KNOTS = 3, 4, 5, 6, 7
 MAX_WAYPOINTS = 10_000
+#: units of the fields (for the CLI's ``--help``)
+UNITS = {
+    "reference.kind": "", "reference.heading_mode": "", "reference.heading": "rad",
+    "reference.radius": "m", "reference.omega": "rad/s", "reference.center_n": "m",
+    "reference.center_e": "m", "reference.start_n": "m", "reference.start_e": "m",
+    "reference.course": "rad, NED", "reference.speed": "m/s", "reference.size": "m",
+    "reference.period": "s", "reference.axis": "rad, NED",
+    "reference.waypoints": "[[n m, e m(, psi rad)], ...]", "reference.closed": "",
+}
 _SAMPLES_PER_SEGMENT = 64  # dense check of the course along each spline segment
 
 
@@ -303,73 +312,69 @@ def _course_rates(vn: float, ve: float, an: float, ae: float, jn: float, je: flo
     return w, (vn * je - ve * jn) / s - w * 2.0 * (vn * an + ve * ae) / s
 
 
-@njit(cache=True)
-def evaluate(R: np.ndarray, t: float, yd: np.ndarray, yd_dot: np.ndarray,
-             yd_ddot: np.ndarray) -> None:
-    """y_d(t), ẏ_d(t), ÿ_d(t) (NED) of the packed reference ``R``, written in place.
+@njit(cache=True, inline="always")
+def _circle(R, t, yd, yd_dot, yd_ddot) -> None:
+    """Eq. 34, the operations of the original ``sim.reference`` in the same order."""
+    A, w = R[3], R[4]
+    s, c = math.sin(w * t), math.cos(w * t)
+    yd[0] = R[5] + A * s
+    yd[1] = R[6] + A * c
+    yd[2] = R[2]
+    yd_dot[0] = A * w * c
+    yd_dot[1] = -A * w * s
+    yd_dot[2] = 0.0
+    yd_ddot[0] = -A * w * w * s
+    yd_ddot[1] = -A * w * w * c
+    yd_ddot[2] = 0.0
+    if R[1] == 1.0:  # course −ωt (ω > 0) or π − ωt (ω < 0), already unwrapped
+        yd[2] = (-w * t) if w > 0.0 else (math.pi - w * t)
+        yd_dot[2] = -w
 
-    Circle: eq. 34 of the paper, [c_n + A sin ωt, c_e + A cos ωt, ψ_d], with the same
-    operations in the same order as the original ``sim.reference`` (bit-identical). The other
-    kinds and heading modes: see the module docstring. No allocation.
-    """
-    kind = int(R[0])
-    hmode = int(R[1])
-    jn = 0.0
-    je = 0.0
-    if kind == 0:
-        A, w = R[3], R[4]
-        s, c = math.sin(w * t), math.cos(w * t)
-        yd[0] = R[5] + A * s
-        yd[1] = R[6] + A * c
-        yd[2] = R[2]
-        yd_dot[0] = A * w * c
-        yd_dot[1] = -A * w * s
-        yd_dot[2] = 0.0
-        yd_ddot[0] = -A * w * w * s
-        yd_ddot[1] = -A * w * w * c
-        yd_ddot[2] = 0.0
-        if hmode == 1:  # course −ωt (ω > 0) or π − ωt (ω < 0), already unwrapped
-            yd[2] = (-w * t) if w > 0.0 else (math.pi - w * t)
-            yd_dot[2] = -w
-        return
-    if kind == 1:
-        cx, sx = math.cos(R[5]), math.sin(R[5])
-        V = R[6]
-        yd[0] = R[3] + V * t * cx
-        yd[1] = R[4] + V * t * sx
-        yd_dot[0] = V * cx
-        yd_dot[1] = V * sx
-        yd_ddot[0] = 0.0
-        yd_ddot[1] = 0.0
-        yd[2] = R[5] if hmode == 1 else R[2]
-        yd_dot[2] = 0.0
-        yd_ddot[2] = 0.0
-        return
-    if kind == 2:
-        a, w = R[3], R[4]
-        ca, sa = math.cos(R[7]), math.sin(R[7])
-        s1, c1 = math.sin(w * t), math.cos(w * t)
-        s2, c2 = math.sin(2.0 * w * t), math.cos(2.0 * w * t)
-        x, y = a * s1, 0.5 * a * s2
-        vx, vy = a * w * c1, a * w * c2
-        ax, ay = -a * w * w * s1, -2.0 * a * w * w * s2
+
+@njit(cache=True, inline="always")
+def _line(R, t, yd, yd_dot, yd_ddot) -> None:
+    cx, sx = math.cos(R[5]), math.sin(R[5])
+    V = R[6]
+    yd[0] = R[3] + V * t * cx
+    yd[1] = R[4] + V * t * sx
+    yd_dot[0] = V * cx
+    yd_dot[1] = V * sx
+    yd_ddot[0] = 0.0
+    yd_ddot[1] = 0.0
+    yd[2] = R[5] if R[1] == 1.0 else R[2]
+    yd_dot[2] = 0.0
+    yd_ddot[2] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _figure8(R, t, yd, yd_dot, yd_ddot) -> None:
+    a, w = R[3], R[4]
+    ca, sa = math.cos(R[7]), math.sin(R[7])
+    s1, c1 = math.sin(w * t), math.cos(w * t)
+    s2, c2 = math.sin(2.0 * w * t), math.cos(2.0 * w * t)
+    x, y = a * s1, 0.5 * a * s2
+    vx, vy = a * w * c1, a * w * c2
+    ax, ay = -a * w * w * s1, -2.0 * a * w * w * s2
+    yd[0] = R[5] + x * ca - y * sa
+    yd[1] = R[6] + x * sa + y * ca
+    yd_dot[0] = vx * ca - vy * sa
+    yd_dot[1] = vx * sa + vy * ca
+    yd_ddot[0] = ax * ca - ay * sa
+    yd_ddot[1] = ax * sa + ay * ca
+    yd[2] = R[2]
+    yd_dot[2] = 0.0
+    yd_ddot[2] = 0.0
+    if R[1] == 1.0:
+        # the local course atan2(vy, vx) stays in [−5π/4, π/4]: measured from −π/2 it is
+        # atan2(vx, −vy) ∈ [−3π/4, 3π/4], continuous without unwrapping
         jx, jy = -a * w * w * w * c1, -4.0 * a * w * w * w * c2
-        yd[0] = R[5] + x * ca - y * sa
-        yd[1] = R[6] + x * sa + y * ca
-        yd_dot[0] = vx * ca - vy * sa
-        yd_dot[1] = vx * sa + vy * ca
-        yd_ddot[0] = ax * ca - ay * sa
-        yd_ddot[1] = ax * sa + ay * ca
-        yd[2] = R[2]
-        yd_dot[2] = 0.0
-        yd_ddot[2] = 0.0
-        if hmode == 1:
-            # the local course atan2(vy, vx) stays in [−5π/4, π/4]: measured from −π/2 it is
-            # atan2(vx, −vy) ∈ [−3π/4, 3π/4], continuous without unwrapping
-            yd[2] = R[7] + math.atan2(vx, -vy) - 0.5 * math.pi
-            yd_dot[2], yd_ddot[2] = _course_rates(vx, vy, ax, ay, jx, jy)
-        return
-    # waypoints
+        yd[2] = R[7] + math.atan2(vx, -vy) - 0.5 * math.pi
+        yd_dot[2], yd_ddot[2] = _course_rates(vx, vy, ax, ay, jx, jy)
+
+
+@njit(cache=True)
+def _waypoints(R, t, yd, yd_dot, yd_ddot) -> None:
+    hmode = R[1]
     closed = R[W_CLOSED] > 0.5
     m = int(R[W_NSEG])
     T = R[W_T]
@@ -423,11 +428,11 @@ def evaluate(R: np.ndarray, t: float, yd: np.ndarray, yd_dot: np.ndarray,
     yd[2] = R[2]
     yd_dot[2] = 0.0
     yd_ddot[2] = 0.0
-    if hmode == 1:
+    if hmode == 1.0:
         ref = R[RF + k]
         yd[2] = ref + wrap_angle(math.atan2(ve, vn) - ref) + laps * R[W_TURN]
         yd_dot[2], yd_ddot[2] = _course_rates(vn, ve, an, ae, jn, je)
-    elif hmode == 2:
+    elif hmode == 2.0:
         p, v, acc, _j = _cubic(R, CH + 4 * k, tau)
         if closed:
             yd[2] = p + R[W_TURN] * (t / T)
@@ -437,6 +442,37 @@ def evaluate(R: np.ndarray, t: float, yd: np.ndarray, yd_dot: np.ndarray,
             yd[2] = p
             yd_dot[2] = 0.0 if extra != 0.0 else v
             yd_ddot[2] = 0.0 if extra != 0.0 else acc
+
+
+@njit(cache=True, inline="always")
+def evaluate(R: np.ndarray, t: float, yd: np.ndarray, yd_dot: np.ndarray,
+             yd_ddot: np.ndarray) -> None:
+    """y_d(t), ẏ_d(t), ÿ_d(t) (NED) of the packed reference ``R``, written in place.
+
+    Circle: eq. 34 of the paper, [c_n + A sin ωt, c_e + A cos ωt, ψ_d], with the same
+    operations in the same order as the original ``sim.reference`` (bit-identical). The other
+    kinds and heading modes: see the module docstring. No allocation.
+    """
+    kind = R[0]
+    if kind == 0.0:
+        _circle(R, t, yd, yd_dot, yd_ddot)
+    elif kind == 1.0:
+        _line(R, t, yd, yd_dot, yd_ddot)
+    elif kind == 2.0:
+        _figure8(R, t, yd, yd_dot, yd_ddot)
+    else:
+        _waypoints(R, t, yd, yd_dot, yd_ddot)
+
+
+def pack_many(refs) -> np.ndarray:
+    """The packed records of several references as one (N, W) float64 array, each row
+    zero-padded to the longest (``evaluate`` reads only its own record's length), for the
+    batched loop."""
+    recs = [r.packed() for r in refs]
+    out = np.zeros((len(recs), max((len(r) for r in recs), default=0)))
+    for i, r in enumerate(recs):
+        out[i, :len(r)] = r
+    return out
 
 
 def duration_of_pass(ref: ReferenceParams) -> float:

@@ -17,6 +17,7 @@ from ftsmc_mj.reference import (
     ReferenceParams,
     duration_of_pass,
     evaluate,
+    pack_many,
     path_points,
     sample,
 )
@@ -264,3 +265,26 @@ def test_toml_round_trip(name):
 def test_kinds_listed():
     assert KINDS == ("circle", "line", "figure8", "waypoints")
     assert set(k.split("-")[0] for k in CASES) == set(KINDS)
+
+
+def test_pack_many_pads_rows_and_each_row_evaluates_alike():
+    refs = [CASES["circle-fixed"], CASES["waypoints-closed-path"], CASES["figure8-path"]]
+    RP = pack_many(refs)
+    assert RP.shape == (3, max(len(r.packed()) for r in refs)) and RP.dtype == np.float64
+    for row, ref in zip(RP, refs):
+        for t in (0.0, 123.4, 5000.0):
+            a = [np.empty(3) for _ in range(3)]
+            b = [np.empty(3) for _ in range(3)]
+            evaluate(row, t, *a)
+            evaluate(ref.packed(), t, *b)
+            assert all(np.array_equal(x, y) for x, y in zip(a, b))
+
+
+def test_evaluate_does_not_allocate():
+    """The compiled ``evaluate`` calls none of numba's allocators (NRT_MemInfo_alloc…,
+    NRT_Allocate): it only writes into the three given arrays."""
+    yd = [np.empty(3) for _ in range(3)]
+    evaluate(CASES["waypoints-closed-path"].packed(), 1.0, *yd)
+    ir = "".join(evaluate.inspect_llvm().values())
+    assert "evaluate" in ir
+    assert "NRT_MemInfo_alloc" not in ir and "NRT_Allocate" not in ir
