@@ -119,7 +119,8 @@ class ReferenceParams:
         axis: direction of the figure-eight's long axis (rad, NED, clockwise from north).
         waypoints: ((n, e), …) or ((n, e, ψ), …) in m (and rad), ≥ 2 points, all of one
             length, successive points ≥ 1 mm apart (TOML: a list of 2- or 3-lists).
-        closed: join the last waypoint back to the first and repeat (periodic spline).
+        closed: join the last waypoint back to the first and repeat (periodic spline); a
+            last point equal to the first is taken as that closing point.
     """
 
     kind: str = "circle"
@@ -167,7 +168,8 @@ class ReferenceParams:
             if wp.shape[0] < 2:
                 raise ConfigError("reference.waypoints", "kind 'waypoints' needs at least 2 "
                                   "points [n, e] or [n, e, psi]", list(self.waypoints))
-            if self.closed and wp.shape[0] < 3:
+            repeated = wp.shape[0] > 1 and np.hypot(*(wp[-1, :2] - wp[0, :2])) < 1e-3
+            if self.closed and wp.shape[0] - int(repeated) < 3:
                 raise ConfigError("reference.waypoints", "a closed path needs at least 3 "
                                   "points", list(self.waypoints))
             if wp.shape[1] == 3 and self.heading_mode != "waypoints":

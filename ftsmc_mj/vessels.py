@@ -73,6 +73,21 @@ SUPPLY_BEAM = 17.4  # m
 SUPPLY_WINDAGE_FRONT = 238.45 / 19.0  # m, A_F / B of a PSV of similar size
 SUPPLY_WINDAGE_LAT = 339.2 / 80.0  # m, A_L / L_pp of the same PSV
 
+#: Actuator limits per preset, body frame (N, N, N·m), as (tau_min, tau_max) for
+#: ``SaturationParams``. Tanker: the paper's eq. 38. Supply vessel, from the thrusters of
+#: ``supply.py`` (thrust K n², n ≤ n_max, same both ways): surge 2 main propellers × 31.2 ×
+#: 160² = 1.597 MN; sway 4 tunnel thrusters × 3.2 × 250² = 0.8 MN; yaw the tunnel thrusters at
+#: x = 30, 22, −22, −30 m (200 kN × 104 m = 20.8 MN·m) plus the main propellers' ±8 m
+#: differential (2 × 798.7 kN × 8 m = 12.78 MN·m): 33.58 MN·m. Each axis's limit assumes the
+#: others idle (the thrusters are shared).
+THRUST_LIMITS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
+    "tanker": ((-3e7, -2e7, -1.9e10), (4e7, 4e7, 2e10)),
+    "supply": ((-2 * 31.2 * 160.0**2, -4 * 3.2 * 250.0**2,
+                -(3.2 * 250.0**2 * 104.0 + 2 * 31.2 * 160.0**2 * 8.0)),
+               (2 * 31.2 * 160.0**2, 4 * 3.2 * 250.0**2,
+                3.2 * 250.0**2 * 104.0 + 2 * 31.2 * 160.0**2 * 8.0)),
+}
+
 #: Blendermann (1994) coefficients (Fossen 2021, Table 10.2), in ``WindParams`` names
 WIND_COEFFICIENTS: dict[str, dict[str, float]] = {
     "tanker": {"cdt": 0.70, "cdl_af_bow": 0.90, "cdl_af_stern": 0.55, "delta": 0.40},

@@ -177,6 +177,13 @@ def test_two_waypoints_are_the_line_through_them():
         assert np.allclose(a, b, atol=1e-9)
 
 
+def test_closed_path_may_repeat_its_first_point():
+    a = CASES["waypoints-closed-path"]
+    b = ReferenceParams(kind="waypoints", waypoints=SQUARE + (SQUARE[0],), speed=1.0,
+                        closed=True, heading_mode="path")
+    assert np.array_equal(a.packed(), b.packed())
+
+
 def test_closed_waypoints_repeat_with_their_period():
     ref = CASES["waypoints-closed-path"]
     T = duration_of_pass(ref)
@@ -204,6 +211,8 @@ def test_closed_waypoints_repeat_with_their_period():
     ({"kind": "waypoints", "waypoints": ((0, 0), (1,))}, "reference.waypoints[1]"),
     ({"kind": "waypoints", "waypoints": ((0, 0), (1, float("inf")))}, "reference.waypoints[1]"),
     ({"kind": "waypoints", "waypoints": ((0, 0), (5, 5)), "closed": True},
+     "reference.waypoints"),
+    ({"kind": "waypoints", "waypoints": ((0, 0), (5, 5), (0, 0)), "closed": True},
      "reference.waypoints"),
     ({"kind": "waypoints", "waypoints": ((0, 0, 1), (5, 5, 2))}, "reference.heading_mode"),
     ({"heading_mode": "waypoints"}, "reference.heading_mode"),

@@ -131,3 +131,17 @@ def test_bad_vessel_fields_name_the_field(kwargs, field):
 def test_unknown_preset_names_the_field():
     with pytest.raises(ConfigError, match="vessel.name.*tanker.*supply"):
         vessels.preset("trawler")
+
+
+def test_thrust_limits():
+    from ftsmc_mj.params import SaturationParams
+    sat = SaturationParams()
+    assert vessels.THRUST_LIMITS["tanker"] == (sat.tau_min, sat.tau_max)  # paper eq. 38
+    lo, hi = vessels.THRUST_LIMITS["supply"]
+    # supply.py: B = T K with K = diag(3.2 ×4, 31.2 ×2), |n| ≤ (250 ×4, 160 ×2); each axis alone
+    K = np.diag([3.2, 3.2, 3.2, 3.2, 31.2, 31.2])
+    T = np.array([[0, 0, 0, 0, 1, 1], [1, 1, 1, 1, 0, 0], [30, 22, -22, -30, -8, 8]], float)
+    u_max = np.array([250, 250, 250, 250, 160, 160], float) ** 2
+    best = np.abs(T @ K) @ u_max  # every thruster pushing its own way on that axis
+    assert np.allclose(hi, best, rtol=1e-12) and np.allclose(lo, -best, rtol=1e-12)
+    SaturationParams(enabled=True, tau_min=lo, tau_max=hi)  # valid
