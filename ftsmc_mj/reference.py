@@ -176,8 +176,8 @@ class ReferenceParams:
                 raise ConfigError("reference.heading_mode", "[n, e, psi] waypoints need "
                                   "heading_mode = 'waypoints' (or give [n, e] points)",
                                   self.heading_mode)
-            if self.speed <= 0.0:
-                raise ConfigError("reference.speed", "must be in (0, 50] for kind "
+            if self.speed < 1e-6:
+                raise ConfigError("reference.speed", "must be in [1e-6, 50] for kind "
                                   "'waypoints'", self.speed)
         object.__setattr__(self, "_packed", self._pack(wp))
 

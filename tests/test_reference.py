@@ -10,6 +10,7 @@ import zlib
 import numpy as np
 import pytest
 import tomli_w
+from numba import njit
 
 from ftsmc_mj import config, sim
 from ftsmc_mj.reference import (
@@ -134,8 +135,34 @@ def test_course_heading_is_the_direction_of_travel():
         assert np.abs(diff).max() < 1e-9, name
 
 
+@njit(cache=True)
+def original_sim_reference(R, t, yd, yd_dot, yd_ddot):
+    """``sim.reference`` as it was before references became data (commit c3680b8), copied
+    verbatim so that this test outlives it: eq. 34, R = [A, ω, ψ_d, c_n, c_e]."""
+    A, w = R[0], R[1]
+    s, c = math.sin(w * t), math.cos(w * t)
+    yd[0] = R[3] + A * s
+    yd[1] = R[4] + A * c
+    yd[2] = R[2]
+    yd_dot[0] = A * w * c
+    yd_dot[1] = -A * w * s
+    yd_dot[2] = 0.0
+    yd_ddot[0] = -A * w * w * s
+    yd_ddot[1] = -A * w * w * c
+    yd_ddot[2] = 0.0
+
+
+@njit(cache=True)
+def _compiled_evaluate(R, t, yd, yd_dot, yd_ddot):
+    evaluate(R, t, yd, yd_dot, yd_ddot)  # inlined into a compiled caller, as in the loop
+
+
 def test_circle_is_bit_identical_to_sim_reference():
-    """The circle branch performs exactly the operations of the paper's ``sim.reference``."""
+    """The circle branch performs exactly the operations of the paper's ``sim.reference``,
+    called from Python and inlined into compiled code, on random circles and times."""
+    olds = [original_sim_reference]
+    if getattr(sim, "reference", evaluate) is not evaluate:  # while sim keeps the original
+        olds.append(sim.reference)
     rng = np.random.default_rng(3)
     for _ in range(20):
         A, w, psi = rng.uniform(1, 500), rng.uniform(-0.5, 0.5), rng.uniform(-3, 3)
@@ -144,12 +171,14 @@ def test_circle_is_bit_identical_to_sim_reference():
         old = np.array([A, w, psi, cn, ce])
         R = ref.packed()
         for t in np.concatenate([rng.uniform(0, 1e5, 200), np.arange(0.0, 3.0, 0.001)[:50]]):
-            a = [np.empty(3) for _ in range(3)]
-            b = [np.empty(3) for _ in range(3)]
-            evaluate(R, float(t), *a)
-            sim.reference(old, float(t), *b)
-            for x, y in zip(a, b):
-                assert np.array_equal(x, y), (t, x, y)
+            for new_f in (evaluate, _compiled_evaluate):
+                for old_f in olds:
+                    a = [np.empty(3) for _ in range(3)]
+                    b = [np.empty(3) for _ in range(3)]
+                    new_f(R, float(t), *a)
+                    old_f(old, float(t), *b)
+                    for x, y in zip(a, b):
+                        assert np.array_equal(x, y), (t, x, y)
     d = ReferenceParams()  # the paper's numbers, eq. 34
     assert (d.radius, d.omega, d.heading, d.center_n, d.center_e) == (150.0, 0.0025, 0.5, 0, 0)
 
