@@ -318,11 +318,30 @@ def test_pack_many_pads_rows_and_each_row_evaluates_alike():
             assert all(np.array_equal(x, y) for x, y in zip(a, b))
 
 
-def test_evaluate_does_not_allocate():
-    """The compiled ``evaluate`` calls none of numba's allocators (NRT_MemInfo_alloc…,
-    NRT_Allocate): it only writes into the three given arrays."""
-    yd = [np.empty(3) for _ in range(3)]
-    evaluate(CASES["waypoints-closed-path"].packed(), 1.0, *yd)
-    ir = "".join(evaluate.inspect_llvm().values())
-    assert "evaluate" in ir
-    assert "NRT_MemInfo_alloc" not in ir and "NRT_Allocate" not in ir
+@njit
+def _loop(R, n, yd, yd_dot, yd_ddot):  # not cached: a fresh compile of the current code
+    for k in range(n):
+        evaluate(R, k * 0.37, yd, yd_dot, yd_ddot)
+
+
+@pytest.mark.parametrize("name", ["circle-path", "figure8-path", "waypoints-closed-path",
+                                  "waypoints-open-headings"])
+def test_evaluate_does_not_allocate(name):
+    """numba's allocation counters: 2000 calls of ``evaluate`` in a compiled loop allocate
+    exactly as much as 1 call (only the boxing of the loop's four array arguments)."""
+    nrt = pytest.importorskip("numba.core.runtime._nrt_python")
+    from numba.core.runtime import rtsys
+    R = CASES[name].packed()
+    out = [np.empty(3) for _ in range(3)]
+    _loop(R, 1, *out)
+    nrt.memsys_enable_stats()
+    try:
+        s0 = rtsys.get_allocation_stats()
+        _loop(R, 1, *out)
+        s1 = rtsys.get_allocation_stats()
+        _loop(R, 2000, *out)
+        s2 = rtsys.get_allocation_stats()
+    finally:
+        nrt.memsys_disable_stats()
+    assert s2.alloc - s1.alloc == s1.alloc - s0.alloc
+    assert s2.mi_alloc - s1.mi_alloc == s1.mi_alloc - s0.mi_alloc
