@@ -42,7 +42,8 @@ Heading (``heading_mode``):
     ψ_d along the path's course, atan2(ė_d, ṅ_d), **unwrapped** (continuous: a circle's
     heading grows without bound lap after lap), with ψ̇_d = (ṅ ë − ė n̈)/(ṅ² + ė²) and its
     derivative (which uses the jerk). Needs a path that never stops: circle ω ≠ 0; for a
-    line, ψ_d = χ; waypoints are checked when built.
+    line, ψ_d = χ; waypoints are checked when built (a spline that stops or turns back on
+    itself is refused). On waypoints ψ̈_d steps at the knots (the cubic's jerk does), bounded.
 ``waypoints``
     (kind ``waypoints`` with [n, e, ψ] points only) ψ_d through the given headings by the
     same kind of cubic spline on the same knots; successive headings are joined by the
