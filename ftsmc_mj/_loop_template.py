@@ -17,6 +17,7 @@ from numba import njit, prange
 
 from ftsmc_mj.hydro import b2n3, design_f3, mv3, n2b3, wrap_angle
 from ftsmc_mj.plant import plant_post_step, plant_pre_step
+from ftsmc_mj.reference import evaluate
 from ftsmc_mj.rows import (
     A_LAST_BAD,
     A_MAX_S1,
@@ -61,7 +62,6 @@ from ftsmc_mj.rows import (
     W_YD,
     W_ZERO,
 )
-from ftsmc_mj.sim import reference
 
 # <<DISPATCH>>
 
@@ -105,7 +105,7 @@ def py_pre(k, h, qpos, qvel, RP, wk) -> None:
     psi = wk[W_ETA + 2]
     u, v, r = n2b3(math.cos(psi), math.sin(psi), qvel[0], qvel[1], qvel[2])
     wk[W_NU], wk[W_NU + 1], wk[W_NU + 2] = u, v, r
-    reference(RP, t, wk[W_YD:W_YD + 3], wk[W_YD + 3:W_YD + 6], wk[W_YD + 6:W_YD + 9])
+    evaluate(RP, t, wk[W_YD:W_YD + 3], wk[W_YD + 3:W_YD + 6], wk[W_YD + 6:W_YD + 9])
 
 
 @njit(cache=True, nogil=True)

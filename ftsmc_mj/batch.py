@@ -46,7 +46,7 @@ import numpy as np
 from mujoco.batch import Batch
 from mujoco.batch import SimulationError as BatchError
 
-from . import native, registry, sim
+from . import native, reference, registry, sim
 from .config import Config
 from .validation import ConfigError
 
@@ -130,7 +130,7 @@ class BatchRun:
         for i, s in enumerate(sims):
             self.CP[i, :len(s.controller.P)] = s.controller.P
             self.cst[i, :len(s.controller.state)] = s.controller.state
-        self.RP = np.array([c.reference.packed() for c in self.cfgs])
+        self.RP = reference.pack_many([c.reference for c in self.cfgs])
         self.MP = np.array([s._MP for s in sims])
         self.h = np.array([s.h for s in sims])
         self.seeds = np.array([s.plant.seed for s in sims], dtype=np.uint64)

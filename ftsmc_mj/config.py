@@ -22,6 +22,7 @@ import numpy as np
 import tomli_w
 
 from .params import CurrentParams, PlantParams, SaturationParams, VesselParams, WindParams
+from .reference import ReferenceParams
 from .validation import (
     ConfigError,
     check_choice,
@@ -31,34 +32,6 @@ from .validation import (
 )
 
 AUTO_MAX_ROWS = 500_000
-
-
-@dataclass(frozen=True, kw_only=True)
-class ReferenceParams:
-    """The reference y_d(t) = [c_n + A sin(ωt), c_e + A cos(ωt), ψ_d] of eq. 34 (NED).
-
-    Attributes:
-        radius: A (m), > 0. Paper: 150.
-        omega: ω (rad/s). Paper: 0.0025 (one lap in 2π/ω ≈ 2513 s).
-        heading: ψ_d (rad), constant. Paper: 0.5.
-        center_n, center_e: circle centre (m). Paper: 0, 0.
-    """
-
-    radius: float = 150.0
-    omega: float = 0.0025
-    heading: float = 0.5
-    center_n: float = 0.0
-    center_e: float = 0.0
-
-    def __post_init__(self) -> None:
-        check_range("reference.radius", self.radius, 1e-6, 1e6)
-        check_range("reference.omega", self.omega, -10.0, 10.0)
-        check_range("reference.heading", self.heading, -4 * math.pi, 4 * math.pi)
-        check_range("reference.center_n", self.center_n, -1e7, 1e7)
-        check_range("reference.center_e", self.center_e, -1e7, 1e7)
-
-    def packed(self) -> np.ndarray:
-        return np.array([self.radius, self.omega, self.heading, self.center_n, self.center_e])
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -91,6 +64,13 @@ class ModelParams:
                 continue
             a = check_finite_array(f"model.{name}", v, (3, 3))
             object.__setattr__(self, name, tuple(tuple(float(x) for x in r) for r in a))
+
+
+def plant_wind(cfg: Config) -> WindParams:
+    """``cfg.wind`` with its windage areas resolved (``vessels.resolve_wind``): 0 (auto, the
+    default) takes ``vessels.windage(cfg.vessel)``, for the paper's tanker 8 B and 8 L."""
+    from . import vessels
+    return vessels.resolve_wind(cfg.wind, cfg.vessel)
 
 
 def controller_model(cfg: Config) -> VesselParams:
@@ -258,6 +238,8 @@ def from_dict(data: dict, cls: type = Config, prefix: str = "") -> Any:
     kwargs: dict[str, Any] = {}
     if cls is Config:
         data = _legacy_gains(data)
+    if cls is VesselParams and "name" in data:
+        data = _vessel_preset(data)
     for key, value in data.items():
         path = f"{prefix}{key}"
         if key not in names:
@@ -277,6 +259,16 @@ def from_dict(data: dict, cls: type = Config, prefix: str = "") -> Any:
         raise
     except (TypeError, ValueError, OverflowError) as exc:
         raise ConfigError(prefix.rstrip(".") or "config", f"invalid values ({exc})") from None
+
+
+def _vessel_preset(data: dict) -> dict:
+    """A ``[vessel]`` table naming a preset (``vessels.PRESETS``) starts from that preset; its
+    other fields replace the preset's. Another name is a label on the given fields."""
+    from . import vessels
+    name = data["name"]
+    if isinstance(name, str) and name in vessels.PRESETS:
+        return {**to_dict(vessels.preset(name)), **data}
+    return data
 
 
 def _legacy_gains(data: dict) -> dict:
@@ -356,6 +348,9 @@ def merge(cfg: Config, data: dict) -> Config:
     data = _legacy_gains(data)
     if "controller" in data and data["controller"] != cfg.controller:
         base.pop("gains", None)
+    ves = data.get("vessel")
+    if isinstance(ves, dict) and ves.get("name", cfg.vessel.name) != cfg.vessel.name:
+        base.pop("vessel", None)     # another preset: its numbers, not the old vessel's
     merged = _deep_update(base, data)
     return from_dict(merged)
 
@@ -418,6 +413,6 @@ def apply_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
     return merge(cfg, data)
 
 
-__all__ = ["Config", "ModelParams", "controller_model", "ReferenceParams", "SCENARIOS",
-           "scenario", "apply_overrides", "merge", "save_toml", "load_toml", "to_dict",
+__all__ = ["Config", "ModelParams", "controller_model", "plant_wind", "ReferenceParams",
+           "SCENARIOS", "scenario", "apply_overrides", "merge", "save_toml", "load_toml", "to_dict",
            "from_dict", "parse_value", "parse_sets"]

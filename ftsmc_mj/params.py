@@ -146,8 +146,8 @@ class WindParams:
     gusts: bool = True
     gust_sigma: float = 1.71
     gust_time_constant: float = 10.0
-    area_front: float = 8.0 * 39.2
-    area_lat: float = 8.0 * 185.0
+    area_front: float = 0.0
+    area_lat: float = 0.0
     cdt: float = 0.70
     cdl_af_bow: float = 0.90
     cdl_af_stern: float = 0.55
@@ -162,8 +162,11 @@ class WindParams:
         check_range("wind.direction", self.direction, -4.0 * math.pi, 4.0 * math.pi)
         check_range("wind.gust_sigma", self.gust_sigma, 0.0, 50.0)
         check_range("wind.gust_time_constant", self.gust_time_constant, 1e-3, 1e6)
-        check_range("wind.area_front", self.area_front, 1e-6, 1e6)
-        check_range("wind.area_lat", self.area_lat, 1e-6, 1e6)
+        for name in ("area_front", "area_lat"):
+            v = check_range(f"wind.{name}", getattr(self, name), 0.0, 1e6)
+            if 0.0 < v < 1e-6:
+                raise ConfigError(f"wind.{name}", "must be 0 (auto: from the vessel) or in "
+                                  "[1e-6, 1e6]", v)
         check_range("wind.cdt", self.cdt, 1e-6, 10.0)
         check_range("wind.cdl_af_bow", self.cdl_af_bow, 0.0, 10.0)
         check_range("wind.cdl_af_stern", self.cdl_af_stern, 0.0, 10.0)

@@ -33,7 +33,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from . import hydro, native
+from . import hydro, native, vessels
 from .params import CurrentParams, PlantParams, SaturationParams, VesselParams, WindParams
 from .validation import ConfigError, SimulationError, check_finite_array
 
@@ -212,7 +212,7 @@ class Plant:
                  plant: PlantParams | None = None, control_period: float = 0.001,
                  seed: int = 0, xml_path: Path | str | None = None) -> None:
         self.vessel = vessel or VesselParams()
-        self.wind = wind or WindParams()
+        self.wind = vessels.resolve_wind(wind or WindParams(), self.vessel)  # areas 0: auto
         self.current = current or CurrentParams()
         self.saturation = saturation or SaturationParams()
         self.params = plant or PlantParams()

@@ -27,7 +27,6 @@ w_env      environmental generalised force                       body; N, N, N·
 
 from __future__ import annotations
 
-import math
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -35,7 +34,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from . import native
 from .config import Config
@@ -43,6 +41,7 @@ from .controller import ControlOutput, settling_bounds
 from .hydro import wrap_angle
 from .metrics import SETTLE_TOL
 from .plant import Plant
+from .reference import evaluate
 from .rows import (  # noqa: F401 - re-exported: the public names of the layouts
     A_LAST_BAD,
     A_MAX_S1,
@@ -88,23 +87,6 @@ STATUS_TEXT = {
                   "|u|, |v| ≤ 100 m/s, |r| ≤ 10 rad/s)",
     STATUS_BAD_OUTPUT: "the controller's compute() returned a bad ControlOutput",
 }
-
-
-@njit(cache=True)
-def reference(R: np.ndarray, t: float, yd: np.ndarray, yd_dot: np.ndarray,
-              yd_ddot: np.ndarray) -> None:
-    """y_d(t) of eq. 34 and its derivatives: [c_n + A sin ωt, c_e + A cos ωt, ψ_d] (NED)."""
-    A, w = R[0], R[1]
-    s, c = math.sin(w * t), math.cos(w * t)
-    yd[0] = R[3] + A * s
-    yd[1] = R[4] + A * c
-    yd[2] = R[2]
-    yd_dot[0] = A * w * c
-    yd_dot[1] = -A * w * s
-    yd_dot[2] = 0.0
-    yd_ddot[0] = -A * w * w * s
-    yd_ddot[1] = -A * w * w * c
-    yd_ddot[2] = 0.0
 
 
 @dataclass
@@ -417,7 +399,7 @@ def bounds_for(cfg: Config) -> dict[str, float]:
     ed = np.array(cfg.eta_dot0)
     R = cfg.reference.packed()
     yd, yd1, yd2 = np.empty(3), np.empty(3), np.empty(3)
-    reference(R, 0.0, yd, yd1, yd2)
+    evaluate(R, 0.0, yd, yd1, yd2)
     S0 = np.zeros(3)  # z(0) = η̇(0), eq. 35
     S1 = e - yd
     S1[2] = wrap_angle(S1[2])

@@ -127,3 +127,14 @@ def windage(vessel: VesselParams) -> tuple[float, float]:
     (``VesselParams.windage_height_*``; tanker 8 B and 8 L, supply vessel see module)."""
     return (vessel.windage_height_front * vessel.beam,
             vessel.windage_height_lat * vessel.length)
+
+
+def resolve_wind(wind, vessel: VesselParams):
+    """``wind`` (a ``WindParams``) with its windage areas resolved: an area of 0 (auto, the
+    default) becomes ``windage(vessel)``'s (for the paper's tanker 8 B and 8 L exactly)."""
+    import dataclasses
+    if wind.area_front > 0.0 and wind.area_lat > 0.0:
+        return wind
+    af, al = windage(vessel)
+    return dataclasses.replace(wind, area_front=wind.area_front or af,
+                               area_lat=wind.area_lat or al)

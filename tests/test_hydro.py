@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from ftsmc_mj import hydro
+from ftsmc_mj import hydro, vessels
 from ftsmc_mj.params import VesselParams, WindParams
 from ftsmc_mj.validation import ConfigError
 
 V = VesselParams()
 M = V.M_array
 D = V.D_array
-W = WindParams()
+W = vessels.resolve_wind(WindParams(), V)  # the tanker's areas, 8 B and 8 L
 RNG = np.random.default_rng(42)
 
 

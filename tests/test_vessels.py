@@ -88,7 +88,10 @@ def test_tanker_preset_is_the_paper_default():
 
 
 def test_windage_scales_with_length_and_beam():
-    w = WindParams()
+    # the tanker's areas are the wind-current note's 8 B and 8 L, bit for bit (WindParams
+    # keeps 0 = auto and the plant resolves it with vessels.resolve_wind)
+    w = vessels.resolve_wind(WindParams(), VesselParams())
+    assert (w.area_front, w.area_lat) == (8.0 * 39.2, 8.0 * 185.0)
     assert vessels.windage(vessels.preset("tanker")) == (w.area_front, w.area_lat)  # exact
     sup = vessels.preset("supply")
     af, al = vessels.windage(sup)
@@ -96,6 +99,25 @@ def test_windage_scales_with_length_and_beam():
     assert al == pytest.approx(339.2 / 80.0 * sup.length)
     big = VesselParams(length=2 * 185.0, beam=3 * 39.2)
     assert vessels.windage(big) == pytest.approx((3 * w.area_front, 2 * w.area_lat))
+    # explicit areas win over the auto ones
+    own = vessels.resolve_wind(WindParams(area_front=100.0, area_lat=900.0), big)
+    assert (own.area_front, own.area_lat) == (100.0, 900.0)
+
+
+def test_vessel_preset_from_config_and_toml(tmp_path):
+    """``--set vessel.name=supply`` starts from the preset (its other numbers are the
+    preset's, not the tanker's); the windage areas follow the vessel; a TOML round-trip."""
+    from ftsmc_mj import config, sim
+    cfg = config.scenario("calm", **{"vessel.name": "supply", "vessel.beam": 18.0})
+    sup = vessels.preset("supply")
+    assert cfg.vessel.mass == sup.mass and cfg.vessel.M == sup.M and cfg.vessel.beam == 18.0
+    s = sim.Simulation(cfg)
+    assert s.plant.wind.area_front == pytest.approx(sup.windage_height_front * 18.0)
+    assert s.controller.model.M == sup.M            # the controller is given the same model
+    config.save_toml(cfg, tmp_path / "c.toml")
+    assert config.load_toml(tmp_path / "c.toml") == cfg
+    back = config.apply_overrides(cfg, {"vessel.name": "tanker"})
+    assert back.vessel == VesselParams()
 
 
 def test_wind_coefficients_of_the_tanker_are_the_defaults():
