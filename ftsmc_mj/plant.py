@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit
 
 from . import actuators as _thr
-from . import hydro, native, plant_layout
+from . import hydro, native, plant_layout, vessels
 from .params import (
     ActuatorParams,
     CurrentParams,
@@ -326,7 +326,7 @@ class Plant:
                  seed: int = 0, xml_path: Path | str | None = None,
                  actuators: ActuatorParams | None = None, env_input: str = "xfrc") -> None:
         self.vessel = vessel or VesselParams()
-        self.wind = wind or WindParams()
+        self.wind = vessels.resolve_wind(wind or WindParams(), self.vessel)  # areas 0: auto
         self.current = current or CurrentParams()
         self.saturation = saturation or SaturationParams()
         self.params = plant or PlantParams()

@@ -16,24 +16,24 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from .rows import Layout as _RowsLayout
+
 __all__ = ["Layout", "USERDATA", "PACKED", "FT_MAGIC", "c_header"]
 
 
-class Layout:
-    """Offsets of named fields (each ``length`` doubles) laid out one after another."""
+class Layout(_RowsLayout):
+    """``rows.Layout`` (the package's one packed-vector declaration) with a name, offsets by
+    ``layout[name]`` and ``layout.slice(name)``."""
 
     def __init__(self, name: str, fields: Sequence[tuple[str, int]]) -> None:
+        fields = tuple((str(n), int(k)) for n, k in fields)
+        names = [n for n, _ in fields]
+        if len(set(names)) != len(names) or any(k < 1 for _, k in fields):
+            raise ValueError(f"{name}: duplicate or empty field in {fields}")
+        super().__init__(*fields)
         self.name = name
-        self.fields = tuple((str(n), int(k)) for n, k in fields)
-        self.offset: dict[str, int] = {}
-        self.length: dict[str, int] = {}
-        o = 0
-        for n, k in self.fields:
-            if n in self.offset or k < 1:
-                raise ValueError(f"{name}: duplicate or empty field {n!r}")
-            self.offset[n], self.length[n] = o, k
-            o += k
-        self.size = o
+        self.fields = fields
+        self.length = dict(fields)
 
     def __getitem__(self, name: str) -> int:
         return self.offset[name]
