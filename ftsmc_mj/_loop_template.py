@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from ftsmc_mj.hydro import b2n3, design_f3, mv3, n2b3, wrap_angle
-from ftsmc_mj.plant import plant_post_step, plant_pre_step
+from ftsmc_mj.plant import P_N_THR, plant_post_step, plant_pre_step_io
 from ftsmc_mj.reference import evaluate
 from ftsmc_mj.rows import (
     A_LAST_BAD,
@@ -53,15 +53,24 @@ from ftsmc_mj.rows import (
     STATUS_NONFINITE,
     STATUS_OK,
     STATUS_WARNING,
+    THR_MAX,
     W_COUT,
     W_ETA,
     W_ETA_DOT,
     W_NU,
     W_POUT,
     W_SIZE,
+    W_THR,
     W_YD,
     W_ZERO,
+    X_ETA_DOT_M,
+    X_ETA_M,
+    X_THR,
 )
+from ftsmc_mj.sensors import LAYOUT as _SENSOR_LAYOUT
+from ftsmc_mj.sensors import measure
+
+NSP = _SENSOR_LAYOUT.size  # the sensors' parameters SS[:NSP], then their state SS[NSP:]
 
 # <<DISPATCH>>
 
@@ -96,19 +105,6 @@ def _accumulate(acc, t, row):
 
 
 @njit(cache=True, nogil=True)
-def py_pre(k, h, qpos, qvel, RP, wk) -> None:
-    """The controller's inputs at t_k into ``wk``: η, η̇ (NED), ν (body), y_d, ẏ_d, ÿ_d."""
-    t = k * h
-    for i in range(3):
-        wk[W_ETA + i] = qpos[i]
-        wk[W_ETA_DOT + i] = qvel[i]
-    psi = wk[W_ETA + 2]
-    u, v, r = n2b3(math.cos(psi), math.sin(psi), qvel[0], qvel[1], qvel[2])
-    wk[W_NU], wk[W_NU + 1], wk[W_NU + 2] = u, v, r
-    evaluate(RP, t, wk[W_YD:W_YD + 3], wk[W_YD + 3:W_YD + 6], wk[W_YD + 6:W_YD + 9])
-
-
-@njit(cache=True, nogil=True)
 def _model_error(MP, c, s, u, v, r, cmd):
     """D(controller's model) − D(plant's model) of eq. 8 for the same η̈ (tuple):
     (f_p − f_c) + R (M_p⁻¹ − M_c⁻¹) ν̂, with ``MP`` = [on, M_p⁻¹, D_p, M_c⁻¹, D_c]."""
@@ -123,34 +119,51 @@ def _model_error(MP, c, s, u, v, r, cmd):
 
 
 @njit(cache=True, nogil=True)
-def _finish_pre(k, h, qpos, qvel, ctrl, udata, P, gust, MP, rec, rec_every, last, acc,
-                wk) -> int:
-    """After the controller wrote ``wk[W_COUT:]``: the plant's ctrl and wind, row ``last``
-    (recorded to ``rec`` when k % rec_every == 0), metric accumulators. Returns STATUS_OK or
-    STATUS_BAD_CMD (nothing recorded for step k)."""
+def py_pre(k, h, qpos, qvel, RP, SS, sstream, wk) -> None:
+    """The controller's inputs at t_k into ``wk``: the measured η, η̇ (NED; the true ones when
+    the sensors are off, ``sensors.measure``), ν = R(ψ_m)ᵀ η̇_m (body), y_d, ẏ_d, ÿ_d."""
+    t = k * h
+    measure(SS[:NSP], sstream, k, qpos, qvel, SS[NSP:], wk[W_ETA:W_ETA + 3],
+            wk[W_ETA_DOT:W_ETA_DOT + 3])
+    psi = wk[W_ETA + 2]
+    u, v, r = n2b3(math.cos(psi), math.sin(psi), wk[W_ETA_DOT], wk[W_ETA_DOT + 1],
+                   wk[W_ETA_DOT + 2])
+    wk[W_NU], wk[W_NU + 1], wk[W_NU + 2] = u, v, r
+    evaluate(RP, t, wk[W_YD:W_YD + 3], wk[W_YD + 3:W_YD + 6], wk[W_YD + 6:W_YD + 9])
+
+
+@njit(cache=True, nogil=True)
+def _finish_pre(k, h, qpos, qvel, act, ctrl, udata, xfrc, P, gust, MP, rec, xrec, rec_every,
+                last, xlast, acc, wk) -> int:
+    """After the controller wrote ``wk[W_COUT:]``: the plant's inputs (``plant_pre_step_io``:
+    ctrl, the held environment in xfrc_applied), row ``last`` of the *true* state (recorded
+    to ``rec`` when k % rec_every == 0) and ``xlast`` (measurements, thrusters; to ``xrec``
+    when it has rows), metric accumulators. Returns STATUS_OK or STATUS_BAD_CMD (nothing
+    recorded for step k)."""
     yd = wk[W_YD:W_YD + 3]
     cout = wk[W_COUT:W_COUT + N_OUT]
     pout = wk[W_POUT:W_POUT + 18]
-    eta = wk[W_ETA:W_ETA + 3]
     zero3 = wk[W_ZERO:W_ZERO + 3]
+    thr = wk[W_THR:W_THR + 2 * THR_MAX]
     t = k * h
-    if plant_pre_step(P, gust, qpos, qvel, ctrl, udata, cout[0:3], zero3, pout) != 0:
+    if plant_pre_step_io(P, gust, qpos, qvel, act, ctrl, udata, xfrc, cout[0:3], zero3, pout,
+                         thr) != 0:
         return STATUS_BAD_CMD
     if MP[0] != 0.0:  # the controller's model is not the plant's: D of eq. 8 is its own
-        psi = eta[2]
+        psi = qpos[2]
         dm = _model_error(MP, math.cos(psi), math.sin(psi), pout[0], pout[1], pout[2],
                           cout[0:3])
         for i in range(3):
             pout[15 + i] += dm[i]
     last[0] = t
     for i in range(3):
-        last[C_ETA + i] = eta[i]
+        last[C_ETA + i] = qpos[i]
         last[C_NU + i] = pout[i]
-        last[C_ETA_DOT + i] = wk[W_ETA_DOT + i]
+        last[C_ETA_DOT + i] = qvel[i]
         last[C_YD + i] = yd[i]
         last[C_YD1 + i] = wk[W_YD + 3 + i]
         last[C_YD2 + i] = wk[W_YD + 6 + i]
-        e = eta[i] - yd[i]                         # S1 = η − y_d (eq. 18), ψ wrapped
+        e = qpos[i] - yd[i]                        # S1 = η − y_d (eq. 18), ψ wrapped
         if i == 2:
             e = wrap_angle(e)
         last[C_S1 + i] = e
@@ -161,28 +174,36 @@ def _finish_pre(k, h, qpos, qvel, ctrl, udata, P, gust, MP, rec, rec_every, last
         last[C_TAU_CMD + i] = cout[i]
         last[C_TAU + i] = pout[6 + i]
         last[C_W_ENV + i] = pout[9 + i]
+        xlast[X_ETA_M + i] = wk[W_ETA + i]
+        xlast[X_ETA_DOT_M + i] = wk[W_ETA_DOT + i]
+    nthr = int(P[P_N_THR])
+    for i in range(THR_MAX):
+        xlast[X_THR + i] = thr[i] if i < nthr else np.nan
+        xlast[X_THR + THR_MAX + i] = thr[THR_MAX + i] if i < nthr else np.nan
     _accumulate(acc, t, last)
     if rec_every > 0 and k % rec_every == 0:
         r = k // rec_every
         if r < rec.shape[0]:  # numba does not bounds-check: never write past the end
             rec[r, :] = last
+        if r < xrec.shape[0]:
+            xrec[r, :] = xlast
     return STATUS_OK
 
 
 @njit(cache=True, nogil=True)
-def step_pre(k, h, qpos, qvel, ctrl, udata, P, gust, kind, CP, cstate, RP, MP, rec,
-             rec_every, last, acc, wk) -> int:
+def step_pre(k, h, qpos, qvel, act, ctrl, udata, xfrc, P, gust, kind, CP, cstate, RP, MP, SS,
+             sstream, rec, xrec, rec_every, last, xlast, acc, wk) -> int:
     """Control step k up to MuJoCo's step: inputs, the compiled controller ``kind``, then
     ``_finish_pre``. ``wk`` is scratch (``rows.WORK``, its zero part left zero)."""
-    py_pre(k, h, qpos, qvel, RP, wk)
+    py_pre(k, h, qpos, qvel, RP, SS, sstream, wk)
     for i in range(3):  # z at t_k (the controller's first three states), before it advances
         last[C_Z + i] = cstate[i] if i < cstate.shape[0] else np.nan
     controller_kernel(kind, CP, cstate, k * h, wk[W_ETA:W_ETA + 3],  # noqa: F821
                       wk[W_ETA_DOT:W_ETA_DOT + 3], wk[W_NU:W_NU + 3], wk[W_YD:W_YD + 3],
                       wk[W_YD + 3:W_YD + 6], wk[W_YD + 6:W_YD + 9], h,
                       wk[W_COUT:W_COUT + N_OUT])
-    return _finish_pre(k, h, qpos, qvel, ctrl, udata, P, gust, MP, rec, rec_every, last, acc,
-                       wk)
+    return _finish_pre(k, h, qpos, qvel, act, ctrl, udata, xfrc, P, gust, MP, rec, xrec,
+                       rec_every, last, xlast, acc, wk)
 
 
 @njit(cache=True, nogil=True)
@@ -201,14 +222,14 @@ def step_post(k, P, env, seed, qpos, qvel) -> int:
 
 
 @njit(cache=True, nogil=True)
-def py_post(stepf, mptr, dptr, nsub, k, h, qpos, qvel, ctrl, udata, P, env, seed, MP, rec,
-            rec_every, last, acc, wk) -> int:
+def py_post(stepf, mptr, dptr, nsub, k, h, qpos, qvel, act, ctrl, udata, xfrc, P, env, seed,
+            MP, rec, xrec, rec_every, last, xlast, acc, wk) -> int:
     """A Python controller's step after its ``compute`` wrote ``wk[W_COUT:]``: the rest of
     step k (``_finish_pre``, MuJoCo, ``step_post``). z is NaN (no compiled state)."""
     for i in range(3):
         last[C_Z + i] = np.nan
-    st = _finish_pre(k, h, qpos, qvel, ctrl, udata, P, env[0], MP, rec, rec_every, last, acc,
-                     wk)
+    st = _finish_pre(k, h, qpos, qvel, act, ctrl, udata, xfrc, P, env[0], MP, rec, xrec,
+                     rec_every, last, xlast, acc, wk)
     if st != STATUS_OK:
         return st
     if stepf(mptr, dptr, nsub) != 0:
@@ -217,19 +238,21 @@ def py_post(stepf, mptr, dptr, nsub, k, h, qpos, qvel, ctrl, udata, P, env, seed
 
 
 @njit(cache=True, nogil=True)
-def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, kind, CP, cstate,
-               RP, MP, h, k0, nsteps, rec, rec_every, last, acc):
+def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, act, ctrl, udata, xfrc, P, env, seed, kind,
+               CP, cstate, RP, MP, SS, sstream, h, k0, nsteps, rec, xrec, rec_every, last,
+               xlast, acc):
     """Run ``nsteps`` control periods from step ``k0``; returns (steps done, status).
 
-    ``env[0]`` is the gust speed (in/out). Rows with k % rec_every == 0 go to ``rec`` at row
-    k // rec_every when that row exists (rec_every = 0: none); ``last`` always receives the
-    newest row; every row is folded into the metric accumulators ``acc``.
+    ``env[0]`` is the gust speed (in/out). Rows with k % rec_every == 0 go to ``rec`` (and
+    ``xrec``, when it has rows) at row k // rec_every when that row exists (rec_every = 0:
+    none); ``last``/``xlast`` always receive the newest row; every row is folded into the
+    metric accumulators ``acc``.
     """
     wk = np.zeros(W_SIZE)
     for j in range(nsteps):
         k = k0 + j
-        if step_pre(k, h, qpos, qvel, ctrl, udata, P, env[0], kind, CP, cstate, RP, MP, rec,
-                    rec_every, last, acc, wk) != STATUS_OK:
+        if step_pre(k, h, qpos, qvel, act, ctrl, udata, xfrc, P, env[0], kind, CP, cstate, RP,
+                    MP, SS, sstream, rec, xrec, rec_every, last, xlast, acc, wk) != STATUS_OK:
             return j, STATUS_BAD_CMD
         if stepf(mptr, dptr, nsub) != 0:
             return j + 1, STATUS_WARNING
@@ -239,14 +262,16 @@ def _run_chunk(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k
     return nsteps, STATUS_OK
 
 
-def _pre_impl(k, idx, h, qpos, qvel, ctrl, udata, P, env, kinds, CP, cst, nst, RP, MP, rec,
-              roff, rrows, rev, last, acc, wk, status, done):
+def _pre_impl(k, idx, h, qpos, qvel, act, ctrl, udata, xfrc, P, env, kinds, CP, cst, nst, RP,
+              MP, SS, sstreams, rec, xrec, roff, rrows, xroff, xrows, rev, last, xlast, acc, wk,
+              status, done):
     for j in prange(idx.shape[0]):
         i = idx[j]
-        st = step_pre(k, h[i], qpos[i], qvel[i], ctrl[i], udata[i], P[i], env[i, 0],
-                      kinds[i], CP[i], cst[i, :nst[i]], RP[i], MP[i],
-                      rec[roff[i]:roff[i] + rrows[i]],
-                      rev[i], last[i], acc[i], wk[i])
+        st = step_pre(k, h[i], qpos[i], qvel[i], act[i], ctrl[i], udata[i], xfrc[i], P[i],
+                      env[i, 0], kinds[i], CP[i], cst[i, :nst[i]], RP[i], MP[i], SS[i],
+                      sstreams[i], rec[roff[i]:roff[i] + rrows[i]],
+                      xrec[xroff[i]:xroff[i] + xrows[i]], rev[i], last[i], xlast[i], acc[i],
+                      wk[i])
         if st != STATUS_OK:
             status[i] = st
             done[i] = k
@@ -267,17 +292,19 @@ def _post_impl(k, idx, P, env, seeds, qpos, qvel, warn, status, done):
             status[i] = st
 
 
-def _many_impl(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seeds, kinds, CP, cst,
-               nst, RP, MP, h, k0, nsteps, rec, roff, rrows, rev, last, acc, done, status):
+def _many_impl(stepf, mptr, dptr, nsub, qpos, qvel, act, ctrl, udata, xfrc, P, env, seeds,
+               kinds, CP, cst, nst, RP, MP, SS, sstreams, h, k0, nsteps, rec, xrec, roff,
+               rrows, xroff, xrows, rev, last, xlast, acc, done, status):
     for j in prange(mptr.shape[0]):
         i = np.int64(j)  # typed-List indices are signed; numba's prange index may not be
         if nsteps[i] <= 0:
             continue
-        d, st = _run_chunk(stepf, mptr[i], dptr[i], nsub, qpos[i], qvel[i], ctrl[i],
-                           udata[i], P[i], env[i], seeds[i], kinds[i], CP[i],
-                           cst[i, :nst[i]], RP[i], MP[i], h[i], k0[i], nsteps[i],
-                           rec[roff[i]:roff[i] + rrows[i]], rev[i],
-                           last[i], acc[i])
+        d, st = _run_chunk(stepf, mptr[i], dptr[i], nsub, qpos[i], qvel[i], act[i], ctrl[i],
+                           udata[i], xfrc[i], P[i], env[i], seeds[i], kinds[i], CP[i],
+                           cst[i, :nst[i]], RP[i], MP[i], SS[i], sstreams[i], h[i], k0[i],
+                           nsteps[i], rec[roff[i]:roff[i] + rrows[i]],
+                           xrec[xroff[i]:xroff[i] + xrows[i]], rev[i], last[i], xlast[i],
+                           acc[i])
         done[i] = k0[i] + d
         status[i] = st
 

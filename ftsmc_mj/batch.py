@@ -140,6 +140,12 @@ class BatchRun:
         self.rrows = (self.n_steps + self.rev - 1) // self.rev
         self.roff = np.concatenate([[0], np.cumsum(self.rrows)[:-1]]).astype(np.int64)
         self.rec = np.zeros((int(self.rrows.sum()), sim.N_COLS))
+        self.xrows = np.where([s.records_extra for s in sims], self.rrows, 0).astype(np.int64)
+        self.xroff = np.concatenate([[0], np.cumsum(self.xrows)[:-1]]).astype(np.int64)
+        self.xrec = np.zeros((int(self.xrows.sum()), sim.N_XCOLS))
+        self.xlast = np.zeros((n, sim.N_XCOLS))
+        self.SS = np.array([s._SS for s in sims])
+        self.sstreams = np.array([s._sstream for s in sims], dtype=np.uint64)
         self.last = np.zeros((n, sim.N_COLS))
         self.acc = np.array([s.acc for s in sims])
         self.status = np.zeros(n, dtype=np.int64)
@@ -157,8 +163,9 @@ class BatchRun:
         pls = [s.plant for s in self.sims]
         self.mptr = np.array([p.model._address for p in pls], dtype=np.int64)
         self.dptr = np.array([p.data._address for p in pls], dtype=np.int64)
-        self.qpos, self.qvel, self.ctrl, self.udata = (
-            List([getattr(p.data, f) for p in pls]) for f in ("qpos", "qvel", "ctrl", "userdata"))
+        self.qpos, self.qvel, self.ctrl, self.udata, self.act, self.xfrc = (
+            List([getattr(p.data, f) for p in pls])
+            for f in ("qpos", "qvel", "ctrl", "userdata", "act", "xfrc_applied"))
 
     def _setup_batch(self) -> None:
         models = [s.plant.model for s in self.sims]
@@ -169,10 +176,14 @@ class BatchRun:
         self._models = models  # alive as long as the batch
         self.qpos, self.qvel = b.bind("qpos"), b.bind("qvel")
         self.ctrl, self.udata = b.bind("ctrl"), b.bind("userdata")
+        self.act, self.xfrc = b.bind("act"), b.bind("xfrc_applied")
         for i, s in enumerate(self.sims):
             d = s.plant.data
             self.qpos[i], self.qvel[i], self.ctrl[i] = d.qpos, d.qvel, d.ctrl
             self.udata[i] = d.userdata
+            if d.act.size:
+                self.act[i] = d.act
+            self.xfrc[i] = d.xfrc_applied
         b.forward()
         self.wk = np.zeros((self.n, sim.W_SIZE))
 
@@ -222,11 +233,12 @@ class BatchRun:
                     break
                 k0 = self.done.copy()
                 self.loop._many(step, self.mptr, self.dptr, self.nsub, self.qpos, self.qvel,
-                                self.ctrl, self.udata, self.P, self.env, self.seeds,
-                                self.kinds, self.CP, self.cst, self.nst, self.RP, self.MP,
-                                self.h, k0,
-                                np.minimum(left, chunk), self.rec, self.roff, self.rrows,
-                                self.rev, self.last, self.acc, self.done, self.status)
+                                self.act, self.ctrl, self.udata, self.xfrc, self.P, self.env,
+                                self.seeds, self.kinds, self.CP, self.cst, self.nst, self.RP,
+                                self.MP, self.SS, self.sstreams, self.h, k0,
+                                np.minimum(left, chunk), self.rec, self.xrec, self.roff,
+                                self.rrows, self.xroff, self.xrows, self.rev, self.last,
+                                self.xlast, self.acc, self.done, self.status)
                 if progress is not None:
                     progress(self._progress_steps(), total)
         finally:
@@ -253,10 +265,11 @@ class BatchRun:
 
     def _lockstep(self, pre, post, b, warn, idx, k, stop, progress) -> None:
         while idx.size and not stop:
-            pre(k, idx, self.h, self.qpos, self.qvel, self.ctrl, self.udata, self.P,
-                self.env, self.kinds, self.CP, self.cst, self.nst, self.RP, self.MP, self.rec,
-                self.roff,
-                self.rrows, self.rev, self.last, self.acc, self.wk, self.status, self.done)
+            pre(k, idx, self.h, self.qpos, self.qvel, self.act, self.ctrl, self.udata,
+                self.xfrc, self.P, self.env, self.kinds, self.CP, self.cst, self.nst, self.RP,
+                self.MP, self.SS, self.sstreams, self.rec, self.xrec, self.roff, self.rrows,
+                self.xroff, self.xrows, self.rev, self.last, self.xlast, self.acc, self.wk,
+                self.status, self.done)
             if self.status[idx].any():
                 idx = idx[self.status[idx] == sim.STATUS_OK]
                 if not idx.size:
@@ -304,8 +317,10 @@ class BatchRun:
         every = int(self.rev[i])
         rows = (k + every - 1) // every
         off = int(self.roff[i])
+        xoff = int(self.xroff[i])
+        xdata = self.xrec[xoff:xoff + rows] if self.xrows[i] else None
         res = sim.make_result(cfg, self.rec[off:off + rows], self.names[i], st, message,
-                              self.wall_time / self.n, self.acc[i], h)
+                              self.wall_time / self.n, self.acc[i], h, xdata)
         res.extra["batch_size"] = self.n
         return res
 

@@ -21,7 +21,15 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from .params import CurrentParams, PlantParams, SaturationParams, VesselParams, WindParams
+from .params import (
+    ActuatorParams,
+    CurrentParams,
+    PlantParams,
+    SaturationParams,
+    SensorParams,
+    VesselParams,
+    WindParams,
+)
 from .reference import ReferenceParams
 from .validation import (
     ConfigError,
@@ -103,6 +111,9 @@ class Config:
         gains: the selected controller's gains dataclass (its defaults when omitted); a
             ``[gains]`` table in TOML, ``gains.X`` or ``ctl.X`` on the command line.
         model: the model the controller is given (``ModelParams``; default: exact).
+        actuators: generalised motors (default, eq. 38 via ``saturation``) or thrusters with
+            lag and asymmetric limits (``ActuatorParams``, ``ftsmc_mj.actuators``).
+        sensors: what the controller measures (``SensorParams``; default off: exact states).
         duration: simulated time (s), (0, 1e6].
         control_period: h (s), a multiple of ``plant.timestep``. Default 1 ms.
         seed: gust noise stream, integer in [0, 2^63).
@@ -127,6 +138,8 @@ class Config:
     current: CurrentParams = field(default_factory=CurrentParams)
     saturation: SaturationParams = field(default_factory=SaturationParams)
     plant: PlantParams = field(default_factory=PlantParams)
+    actuators: ActuatorParams = field(default_factory=ActuatorParams)
+    sensors: SensorParams = field(default_factory=SensorParams)
     model: ModelParams = field(default_factory=ModelParams)
     gains: Any = None
 

@@ -237,14 +237,23 @@ class PlantParams:
         model: ``design`` (eq. 32–33 exactly), ``paper`` (eq. 29) or ``physical``
             (Coriolis and relative-velocity current); see ``hydro``.
         timestep: MuJoCo step (s). The control period must be a whole multiple of it.
+        env_input: how the environment reaches MuJoCo. ``xfrc`` (default, the design card's):
+            the wind, held over the control period, and in the ``design``/``paper`` models the
+            current load D ν_c(ψ_k), written once per period into the hull's
+            ``xfrc_applied`` (world frame, at the CoM); the state-dependent hydrodynamics stay
+            per RK4 stage in the callback. ``callback``: everything in the callback, the
+            current re-evaluated at every stage (the behaviour before; ≤ 8e-7 m apart over
+            paper-4.2's 60 s, ``benchmarks/bench_env_xfrc.py``).
     """
 
     model: str = "paper"
     timestep: float = 0.001
+    env_input: str = "xfrc"
 
     def __post_init__(self) -> None:
         check_choice("plant.model", self.model, ("design", "paper", "physical"))
         check_range("plant.timestep", self.timestep, 1e-5, 0.1)
+        check_choice("plant.env_input", self.env_input, ("xfrc", "callback"))
 
 
 # ------------------------------------------------------------------ actuators (issue 15)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from .rows import THR_MAX
 from .rows import Layout as _RowsLayout
 
 __all__ = ["Layout", "USERDATA", "PACKED", "FT_MAGIC", "c_header"]
@@ -43,7 +44,6 @@ class Layout(_RowsLayout):
         return slice(o, o + self.length[name])
 
 
-THR_MAX = 8  # most thrusters of a layout (actuators.THR_MAX)
 FT_MAGIC = 314159.0  # userdata[magic]: the callback acts only on ftsmc-mj data
 
 #: mjData.userdata, read by _native/passive.c at every RK4 stage.

@@ -17,6 +17,24 @@ CHANNELS = ("eta", "nu", "eta_dot", "eta_d", "eta_d_dot", "eta_d_ddot", "z", "S"
 COL = {name: 1 + 3 * i for i, name in enumerate(CHANNELS)}
 N_COLS = 1 + 3 * len(CHANNELS)
 
+#: most thrusters a layout may have (fixed sizes in the plant's P and the extra rows)
+THR_MAX = 8
+
+#: **Extra rows**, recorded only when sensors or thrusters are on (``rec_extra``, one row per
+#: row of ``rec``; otherwise they have no rows and cost nothing): the measured η and η̇ the
+#: controller was given, and per thruster its clipped command and delivered thrust (N; NaN
+#: past the layout's thrusters). (name, width) in order.
+XCHANNELS = (("eta_meas", 3), ("eta_dot_meas", 3), ("thrust_cmd", THR_MAX),
+             ("thrust", THR_MAX))
+XCOL: dict[str, tuple[int, int]] = {}
+_off = 0
+for _name, _w in XCHANNELS:
+    XCOL[_name] = (_off, _w)
+    _off += _w
+N_XCOLS = _off
+X_ETA_M, X_ETA_DOT_M, X_THR = XCOL["eta_meas"][0], XCOL["eta_dot_meas"][0], \
+    XCOL["thrust_cmd"][0]
+
 C_ETA, C_NU, C_ETA_DOT = COL["eta"], COL["nu"], COL["eta_dot"]
 C_YD, C_YD1, C_YD2 = COL["eta_d"], COL["eta_d_dot"], COL["eta_d_ddot"]
 C_Z, C_S, C_S1, C_S2 = COL["z"], COL["S"], COL["S1"], COL["S2"]
@@ -69,9 +87,9 @@ N_OUT = 15  # a controller's output: tau_cmd, D_hat, S, S1, S2 (3 each)
 
 #: scratch of one control step: y_d, ẏ_d, ÿ_d, controller output, plant output, η, η̇, ν
 WORK, W_SIZE = _layout((("yd", 9), ("cout", N_OUT), ("pout", 18), ("eta", 3), ("eta_dot", 3),
-                        ("zero", 3), ("nu", 3)))
+                        ("zero", 3), ("nu", 3), ("thr", 2 * THR_MAX)))
 W_YD, W_COUT, W_POUT, W_ETA = WORK["yd"], WORK["cout"], WORK["pout"], WORK["eta"]
-W_ETA_DOT, W_ZERO, W_NU = WORK["eta_dot"], WORK["zero"], WORK["nu"]
+W_ETA_DOT, W_ZERO, W_NU, W_THR = WORK["eta_dot"], WORK["zero"], WORK["nu"], WORK["thr"]
 
 
 def new_accumulators(t_late: float, tol) -> np.ndarray:

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from . import native
+from . import native, sensors
 from .config import Config
 from .controller import ControlOutput, settling_bounds
 from .hydro import wrap_angle
@@ -61,6 +61,7 @@ from .rows import (  # noqa: F401 - re-exported: the public names of the layouts
     COL,
     N_COLS,
     N_OUT,
+    N_XCOLS,
     STATUS_BAD_CMD,
     STATUS_BAD_OUTPUT,
     STATUS_BOUND,
@@ -74,6 +75,8 @@ from .rows import (  # noqa: F401 - re-exported: the public names of the layouts
     W_NU,
     W_SIZE,
     W_YD,
+    XCHANNELS,
+    XCOL,
     new_accumulators,
 )
 from .validation import ConfigError, SimulationError
@@ -100,6 +103,8 @@ class Result:
     message: str = ""
     wall_time: float = 0.0
     extra: dict = field(default_factory=dict)
+    #: (N, N_XCOLS) extra rows (``rows.XCHANNELS``) when sensors or thrusters were on
+    xdata: np.ndarray | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -109,12 +114,17 @@ class Result:
         if name in COL:
             c = COL[name]
             return self.data[:, c:c + 3]
+        if name in XCOL and self.__dict__.get("xdata") is not None:
+            c, w = XCOL[name]
+            return self.__dict__["xdata"][:, c:c + w]
         raise AttributeError(name)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """Every array by its public name (views)."""
+        """Every array by its public name (views); the extra channels when recorded."""
         out = {"t": self.t}
         out.update({name: getattr(self, name) for name in CHANNELS})
+        if self.xdata is not None:
+            out.update({name: getattr(self, name) for name, _ in XCHANNELS})
         return out
 
     @property
@@ -141,7 +151,8 @@ class Simulation:
         self.cfg = cfg
         self.plant = Plant(vessel=cfg.vessel, wind=cfg.wind, current=cfg.current,
                            saturation=cfg.saturation, plant=cfg.plant,
-                           control_period=cfg.control_period, seed=cfg.seed)
+                           control_period=cfg.control_period, seed=cfg.seed,
+                           actuators=cfg.actuators, env_input=cfg.plant.env_input)
         spec = None
         if controller is None:
             spec = registry.get(cfg.controller)
@@ -178,7 +189,13 @@ class Simulation:
         self._step = native.step_function()
         self._RP = cfg.reference.packed()
         self._MP = model_error_params(cfg)
+        self._SP = sensor_params(cfg)
+        self._sstream = sensors.stream_seed(cfg.seed, cfg.sensors)
+        self._SS = np.zeros(len(self._SP) + sensors.S_SIZE)
+        #: extra rows (measurements, thrusters) are recorded when sensors or thrusters are on
+        self.records_extra = bool(cfg.sensors.enabled or cfg.actuators.kind == "thrusters")
         self.last = np.zeros(N_COLS)
+        self.xlast = np.zeros(N_XCOLS)
         self._wk = np.zeros(W_SIZE)
         self.reset()
 
@@ -191,6 +208,9 @@ class Simulation:
         self.k = 0
         self.status = STATUS_OK
         self.last[:] = 0.0
+        self.xlast[:] = 0.0
+        self._SS[:len(self._SP)] = self._SP
+        self._SS[len(self._SP):] = sensors.new_state()
         self.acc = new_accumulators(0.5 * self.cfg.duration, SETTLE_TOL)
 
     def _check_state(self) -> None:
@@ -215,14 +235,21 @@ class Simulation:
         return float(self._env[0])
 
     def row(self, name: str) -> np.ndarray:
-        """The newest recorded value of channel ``name`` (a copy)."""
+        """The newest recorded value of channel ``name`` (a copy): a ``CHANNELS`` name, ``t``,
+        or an extra channel (``rows.XCHANNELS``: ``eta_meas``, ``eta_dot_meas``,
+        ``thrust_cmd``, ``thrust``)."""
         if name == "t":
             return self.last[:1].copy()
+        if name in XCOL:
+            c, w = XCOL[name]
+            return self.xlast[c:c + w].copy()
         c = COL[name]
         return self.last[c:c + 3].copy()
 
-    def advance(self, nsteps: int, rec: np.ndarray | None = None, rec_every: int = 1) -> int:
-        """Run ``nsteps`` control periods. Rows go to ``rec`` (indexed by k // rec_every).
+    def advance(self, nsteps: int, rec: np.ndarray | None = None, rec_every: int = 1,
+                xrec: np.ndarray | None = None) -> int:
+        """Run ``nsteps`` control periods. Rows go to ``rec`` (indexed by k // rec_every), and
+        extra rows (``rows.XCHANNELS``) to ``xrec`` when given.
 
         Raises ``SimulationError`` (with ``.step``) when the run goes numerically wrong; the
         rows before that step are in ``rec``.
@@ -234,20 +261,24 @@ class Simulation:
             rec_every = 0
         elif rec.ndim != 2 or rec.shape[1] != N_COLS or rec.dtype != np.float64:
             raise ValueError(f"rec must be a float64 array of shape (rows, {N_COLS})")
+        if xrec is None:
+            xrec = np.empty((0, N_XCOLS))
+        elif xrec.ndim != 2 or xrec.shape[1] != N_XCOLS or xrec.dtype != np.float64:
+            raise ValueError(f"xrec must be a float64 array of shape (rows, {N_XCOLS})")
         pl = self.plant
+        d = pl.data
         detail = ""
         if self.compiled:
             done, status = self.loop._run_chunk(
-                self._step, pl.model._address, pl.data._address, pl.n_sub, pl.data.qpos,
-                pl.data.qvel, pl.data.ctrl, pl.data.userdata, pl.P, self._env,
-                np.uint64(pl.seed), self.kind, self.controller.P, self.controller.state,
-                self._RP, self._MP, pl.h, self.k, int(nsteps), rec, rec_every, self.last,
-                self.acc)
+                self._step, pl.model._address, d._address, pl.n_sub, d.qpos, d.qvel, d.act,
+                d.ctrl, d.userdata, d.xfrc_applied, pl.P, self._env, np.uint64(pl.seed),
+                self.kind, self.controller.P, self.controller.state, self._RP, self._MP,
+                self._SS, self._sstream, pl.h, self.k, int(nsteps), rec, xrec, rec_every,
+                self.last, self.xlast, self.acc)
         else:
-            done, status, detail = self._python_chunk(int(nsteps), rec, rec_every)
+            done, status, detail = self._python_chunk(int(nsteps), rec, xrec, rec_every)
         self.k += done
-        pl.k = self.k
-        pl.gust = float(self._env[0])
+        pl.sync(self.k, self._env[0])
         if status != STATUS_OK:
             self.status = status
             if status == STATUS_WARNING:
@@ -255,12 +286,14 @@ class Simulation:
             raise SimulationError(stop_message(status, self.k, pl.h, detail), self.k, self.t)
         return done
 
-    def _python_chunk(self, nsteps: int, rec: np.ndarray, rec_every: int):
+    def _python_chunk(self, nsteps: int, rec: np.ndarray, xrec: np.ndarray, rec_every: int):
         """The Python loop: per control step a compiled half (inputs), the controller's
         ``compute`` in Python, and a compiled half (plant, row, metrics, MuJoCo, checks)."""
         pl, lp, wk, ctl = self.plant, self.loop, self._wk, self.controller
         d = pl.data
-        qpos, qvel, ctrl, udata = d.qpos, d.qvel, d.ctrl, d.userdata
+        qpos, qvel, ctrl, udata, act, xfrc = d.qpos, d.qvel, d.ctrl, d.userdata, d.act, \
+            d.xfrc_applied
+        SS, sstream, xlast = self._SS, self._sstream, self.xlast
         mptr, dptr, nsub, P, h = pl.model._address, d._address, pl.n_sub, pl.P, pl.h
         seed = np.uint64(pl.seed)
         eta, eta_dot, nu = wk[W_ETA:W_ETA + 3], wk[W_ETA_DOT:W_ETA_DOT + 3], wk[W_NU:W_NU + 3]
@@ -272,7 +305,7 @@ class Simulation:
         for j in range(nsteps):
             k = self.k + j
             t = k * h
-            pre(k, h, qpos, qvel, RP, wk)
+            pre(k, h, qpos, qvel, RP, SS, sstream, wk)
             try:
                 out = compute(t, eta.copy(), eta_dot.copy(), nu.copy(), yd.copy(),
                               yd1.copy(), yd2.copy(), h)
@@ -284,8 +317,8 @@ class Simulation:
                 out.packed(cout)
             except ConfigError as exc:
                 return j, STATUS_BAD_OUTPUT, str(exc)
-            st = post(step, mptr, dptr, nsub, k, h, qpos, qvel, ctrl, udata, P, env, seed, MP,
-                      rec, rec_every, last, acc, wk)
+            st = post(step, mptr, dptr, nsub, k, h, qpos, qvel, act, ctrl, udata, xfrc, P, env,
+                      seed, MP, rec, xrec, rec_every, last, xlast, acc, wk)
             if st != STATUS_OK:
                 return (j if st == STATUS_BAD_CMD else j + 1), st, ""
         return nsteps, STATUS_OK, ""
@@ -295,7 +328,8 @@ class Simulation:
         st = getattr(self.controller, "state", None)
         return {"k": self.k, "plant": self.plant.get_state(),
                 "ctl": st.copy() if isinstance(st, np.ndarray) else None,
-                "env": self._env.copy(), "last": self.last.copy(), "acc": self.acc.copy()}
+                "env": self._env.copy(), "last": self.last.copy(), "xlast": self.xlast.copy(),
+                "sensors": self._SS[len(self._SP):].copy(), "acc": self.acc.copy()}
 
     def set_state(self, st: dict) -> None:
         self.k = st["k"]
@@ -304,8 +338,19 @@ class Simulation:
             self.controller.state[:] = st["ctl"]
         self._env[:] = st["env"]
         self.last[:] = st["last"]
+        if "xlast" in st:
+            self.xlast[:] = st["xlast"]
+            self._SS[len(self._SP):] = st["sensors"]
         self.acc[:] = st["acc"]
         self.status = STATUS_OK
+
+
+def sensor_params(cfg: Config) -> np.ndarray:
+    """The sensors' packed parameters (``sensors.pack``; all zeros = off when disabled, so
+    their rates need not fit the control period then)."""
+    if not cfg.sensors.enabled:
+        return np.zeros(sensors.LAYOUT.size)
+    return sensors.pack(cfg.sensors, cfg.control_period)
 
 
 def model_error_params(cfg: Config) -> np.ndarray:
@@ -352,11 +397,12 @@ def run(cfg: Config, controller: Any = None, *, chunk: int = 20000,
                                         shape=shape)
     else:
         rec = np.zeros(shape)
+    xrec = np.zeros((shape[0] if sim.records_extra else 0, N_XCOLS))
     t0 = _time.perf_counter()
     status, message = STATUS_OK, ""
     try:
         while sim.k < n:
-            sim.advance(min(chunk, n - sim.k), rec, every)
+            sim.advance(min(chunk, n - sim.k), rec, every, xrec)
             if progress is not None:
                 progress(sim.k, n)
     except SimulationError as exc:
@@ -365,7 +411,8 @@ def run(cfg: Config, controller: Any = None, *, chunk: int = 20000,
         status, message = STATUS_INTERRUPTED, interrupted_message(sim.k, sim.h)
     rows = (sim.k + every - 1) // every
     return make_result(cfg, rec[:rows], sim.name, status, message,
-                       _time.perf_counter() - t0, sim.acc, sim.h)
+                       _time.perf_counter() - t0, sim.acc, sim.h,
+                       xrec[:rows] if sim.records_extra else None)
 
 
 def stop_message(status: int, k: int, h: float, detail: str = "") -> str:
@@ -379,10 +426,11 @@ def interrupted_message(k: int, h: float) -> str:
 
 
 def make_result(cfg: Config, data: np.ndarray, controller: str, status: int, message: str,
-                wall_time: float, acc: np.ndarray, h: float) -> Result:
+                wall_time: float, acc: np.ndarray, h: float,
+                xdata: np.ndarray | None = None) -> Result:
     """A ``Result`` with its extras: settling bounds, the every-step accumulators, h (s)."""
     res = Result(config=cfg, data=data, controller=controller, status=status, message=message,
-                 wall_time=wall_time)
+                 wall_time=wall_time, xdata=xdata)
     res.extra["settling_bounds"] = bounds_for(cfg)
     res.extra["acc"] = acc.copy()
     res.extra["h"] = h

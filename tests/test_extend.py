@@ -61,14 +61,20 @@ def test_compiled_user_controller_batched_is_bit_identical(pd_runs):
 
 def test_builtins_bit_identical_to_before_the_registry():
     """FTSMC and DOB-SMC rows (and every-step accumulators) of 3 s runs, scenarios × plant
-    models, hash to what the code before the registry gave (tests/data/bitident.json)."""
+    models, hash to what the code before the registry gave (tests/data/bitident.json).
+
+    With ``plant.env_input = "callback"``: the environment evaluated in the per-stage callback,
+    as it was then. The default since the real-actuators issue, ``xfrc`` (the held wind and
+    current load in ``xfrc_applied``, as the design card says), changes the runs by design
+    (≤ 8e-7 m over 60 s, ``benchmarks/bench_env_xfrc.py``)."""
     ref = json.loads((Path(__file__).with_name("data") / "bitident.json").read_text())["rows"]
     bad = []
     for sc in ("paper-4.1", "paper-4.2", "calm"):
         for m in ("design", "paper", "physical"):
             for c in ("ftsmc", "dobsmc"):
                 r = sim.run(config.scenario(sc, controller=c, duration=3.0,
-                                            **{"plant.model": m}))
+                                            **{"plant.model": m,
+                                               "plant.env_input": "callback"}))
                 key = f"{sc}|{m}|{c}"
                 for k, a in ((key, r.data), (key + "|acc", r.extra["acc"])):
                     if hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()[:20] \
