@@ -1,0 +1,184 @@
+r"""``VesselTrackingVectorEnv``: N hulls of ``VesselTrackingEnv`` stepped together, one
+compiled call per ``step`` (``_core.step_many``: numba ``prange`` over one MjData per hull,
+the engine of ``batch.BatchRun``'s ``"threads"``), for ``gymnasium.make_vec``.
+
+Row i is bit for bit the single env seeded s + i when ``reset(seed=s)`` (or seeded
+``seed[i]`` with a list), stepped with row i of the actions, with Gymnasium's next-step
+autoreset: the step after a hull's episode ended resets that hull (its action is ignored,
+reward 0, ``terminated = truncated = False``), its gust seed drawn from its own generator as
+the single env's unseeded ``reset()`` does. ``tests/test_gym.py`` checks this.
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numba
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numba.typed import List
+
+from .. import native, sim
+from ..validation import ConfigError
+from . import _core
+from .vessel_tracking import (
+    _KWARGS,
+    EnvSettings,
+    _unknown,
+    action_space,
+    check_seed,
+    draw_seed,
+    observation_space,
+    reset_hull,
+)
+
+
+class VesselTrackingVectorEnv(VectorEnv):
+    """N independent hulls of one configuration (arguments as ``VesselTrackingEnv``).
+
+    Args:
+        num_envs: N ≥ 1.
+        nthread: numba threads for the compiled step (0: all numba sees). Default 1.
+        max_episode_steps: truncate episodes after this many steps (default: the
+            configuration's duration / control period); ``gymnasium.make_vec`` passes it.
+    Rendering is not offered (``render_mode`` must be None).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, scenario: str = "paper-4.2",
+                 overrides: Mapping[str, Any] | None = None, *, nthread: int = 1,
+                 max_episode_steps: int | None = None, **kwargs: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or \
+                not 1 <= num_envs <= 1_000_000:
+            raise ConfigError("num_envs", "must be an integer in [1, 1000000]", num_envs)
+        if isinstance(nthread, bool) or not isinstance(nthread, numbers.Integral) or \
+                not 0 <= nthread <= 1024:
+            raise ConfigError("nthread", "must be an integer in [0, 1024] (0: all cores)",
+                              nthread)
+        known = {k: kwargs.pop(k) for k in list(kwargs) if k in _KWARGS}
+        _unknown(kwargs)
+        if known.get("render_mode") is not None:
+            raise ConfigError("render_mode", "the vector env does not render; must be None",
+                              known["render_mode"])
+        self.settings = s = EnvSettings(scenario, overrides, **known)
+        self.cfg = s.cfg
+        limit = self.cfg.n_steps
+        if max_episode_steps is not None:
+            if isinstance(max_episode_steps, bool) or \
+                    not isinstance(max_episode_steps, numbers.Integral) or max_episode_steps < 1:
+                raise ConfigError("max_episode_steps", "must be None or an integer ≥ 1",
+                                  max_episode_steps)
+            limit = min(limit, int(max_episode_steps))
+        self.max_steps = limit
+        self.num_envs = n = int(num_envs)
+        self.nthread = int(nthread) or (numba.config.NUMBA_NUM_THREADS or 1)
+        self.render_mode = None
+        self.single_observation_space = observation_space()
+        self.single_action_space = action_space()
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self.plants = [s.make_plant() for _ in range(n)]
+        self._stepf = native.step_function()
+        pls = self.plants
+        self._mptr = np.array([p.model._address for p in pls], dtype=np.int64)
+        self._dptr = np.array([p.data._address for p in pls], dtype=np.int64)
+        self._qpos, self._qvel, self._ctrl, self._udata = (
+            List([getattr(p.data, f) for p in pls]) for f in ("qpos", "qvel", "ctrl", "userdata"))
+        self._P = np.array([p.P for p in pls])
+        self._nsub = pls[0].n_sub
+        self._h = np.full(n, pls[0].h)
+        self._RP = np.tile(_core.packed_reference(self.cfg), (n, 1))
+        self._scale = np.tile(s.scale, (n, 1))
+        self._cost = np.tile(s.cost, (n, 1))
+        self._env = np.zeros((n, 1))
+        self._seeds = np.zeros(n, dtype=np.uint64)
+        self._k = np.zeros(n, dtype=np.int64)
+        self._obs = np.zeros((n, _core.N_OBS))
+        self._info = np.zeros((n, _core.I_SIZE))
+        self._status = np.zeros(n, dtype=np.int64)
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._rngs = [seeding.np_random()[0] for _ in range(n)]
+        self._started = False
+        self._mask = np.ones(n, dtype=bool)
+
+    # ----------------------------------------------------------------- reset
+    def _reset_hull(self, i: int, seed: int | None, options) -> None:
+        if seed is not None:
+            self._rngs[i] = seeding.np_random(seed)[0]
+            gs = seed
+        else:
+            gs = draw_seed(self._rngs[i])
+        self._seeds[i] = gs
+        reset_hull(self.plants[i], self.settings, self._RP[i], gs, options, self._env[i],
+                   self._obs[i], self._info[i])
+        self._k[i] = 0
+        self._status[i] = sim.STATUS_OK
+
+    def reset(self, *, seed: int | Sequence[int] | None = None,
+              options: dict[str, Any] | None = None):
+        """Reset every hull. ``seed``: s (hull i gets s + i), a list of N seeds, or None."""
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (list, tuple, np.ndarray)):
+            if len(seed) != n:
+                raise ConfigError("seed", f"must be one integer or a list of {n}", len(seed))
+            seeds = [check_seed(x) for x in seed]
+        else:
+            s0 = check_seed(seed)
+            seeds = [check_seed(s0 + i) for i in range(n)]
+        if seeds[0] is not None:
+            super().reset(seed=seeds[0])
+        for i in range(n):
+            self._reset_hull(i, seeds[i], options)
+        self._autoreset[:] = False
+        self._started = True
+        return self._obs.copy(), self._infos()
+
+    # ----------------------------------------------------------------- step
+    def step(self, actions):
+        if not self._started:
+            raise RuntimeError("call reset() first")
+        a = np.ascontiguousarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, 3) or not np.all(np.isfinite(a)):
+            raise ConfigError("actions", f"must be a finite array of shape ({self.num_envs}, 3)",
+                              a.shape)
+        active = ~self._autoreset
+        old = numba.get_num_threads()
+        numba.set_num_threads(min(self.nthread, numba.config.NUMBA_NUM_THREADS))
+        try:
+            _core.step_many(self._stepf, self._mptr, self._dptr, self._nsub, self._qpos,
+                            self._qvel, self._ctrl, self._udata, self._P, self._env,
+                            self._seeds, self._k, self._RP, self._h, a, self._scale,
+                            self._cost, active, self._obs, self._info, self._status)
+        finally:
+            numba.set_num_threads(old)
+        self._k[active] += 1
+        term = active & (self._status != sim.STATUS_OK)
+        me = self.settings.max_error
+        if me is not None:
+            term |= active & (np.hypot(self._obs[:, 0], self._obs[:, 1]) > me)
+        trunc = active & ~term & (self._k >= self.max_steps)
+        rew = np.where(active, self._info[:, _core.I_REWARD], 0.0)
+        if not active.all():
+            for i in np.flatnonzero(~active):
+                self._reset_hull(int(i), None, None)
+        self._autoreset = term | trunc
+        return self._obs.copy(), rew, term, trunc, self._infos()
+
+    def _infos(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        m = self._mask
+        for key, (a, w) in _core.INFO_SLICES.items():
+            out[key] = self._info[:, a].copy() if w == 1 else self._info[:, a:a + w].copy()
+            out["_" + key] = m
+        for key, arr in (("status", self._status), ("step", self._k),
+                         ("seed", self._seeds.astype(np.int64))):
+            out[key] = arr.copy()
+            out["_" + key] = m
+        return out
