@@ -27,10 +27,10 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.utils import seeding
 
 from .. import native, sim
-from ..config import Config, apply_overrides, scenario as make_scenario
+from ..config import Config, apply_overrides
+from ..config import scenario as make_scenario
 from ..plant import Plant
 from ..validation import ConfigError, check_finite_array, check_int
 from . import _core
@@ -48,8 +48,8 @@ def nominal_scale(cfg: Config) -> np.ndarray:
 
     The limits are read even when saturation is off (paper-4.1, calm): they are the range of
     the actuators the paper states."""
-    lo, hi = cfg.saturation.bounds()
-    return np.maximum(np.abs(lo), np.abs(hi)).astype(np.float64)
+    sat = cfg.saturation
+    return np.maximum(np.abs(np.array(sat.tau_min)), np.array(sat.tau_max)).astype(np.float64)
 
 
 def _unknown(kwargs: Mapping[str, Any]) -> None:
