@@ -2,12 +2,13 @@ r"""The compiled step shared by the single and the vector Gymnasium environments
 
 One hull-step (``hull_step``) is one control period h of the very plant ``sim.run`` drives:
 ``plant.plant_pre_step`` (τ into ``ctrl``, the wind of t_k held over the period, the plant's
-signals at t_k), ``native.step_function()`` (``n_sub`` MuJoCo RK4 steps with the per-stage
-callback: damping, current, Coriolis terms), ``sim.step_post`` (the gust for t_{k+1}, state
-checks). Only the controller is replaced by the agent's action. The single env calls
-``hull_step`` once per ``env.step``; the vector env calls ``step_many``, a numba ``prange``
-over N hulls (one MjData each, as ``batch._many_impl``), so a row of the vector env is the
-same machine code on the same numbers as a single env: bit-identical.
+signals at t_k), ``native.step_function()`` called through its address (``call_step``):
+``n_sub`` MuJoCo RK4 steps with the per-stage callback (damping, current, Coriolis terms),
+then ``sim.step_post`` (the gust for t_{k+1}, state checks). Only the controller is replaced
+by the agent's action. The single env calls ``hull_step`` once per ``env.step``; the vector
+env calls ``step_many``, a numba ``prange`` over N hulls (one MjData each, as
+``batch._many_impl``), so a row of the vector env is the same machine code on the same
+numbers as a single env: bit-identical.
 
 Layouts (float64, public through ``OBS_NAMES`` / ``INFO_SLICES``):
 
@@ -20,10 +21,13 @@ Layouts (float64, public through ``OBS_NAMES`` / ``INFO_SLICES``):
 
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numpy as np
-from numba import njit, prange
+from llvmlite import ir
+from numba import njit, prange, types
+from numba.extending import intrinsic
 
 from .. import hydro, sim
 from ..plant import plant_pre_step
@@ -44,6 +48,31 @@ INFO_SLICES = {
     "w_env": (I_SIG + 9, 3), "wind": (I_SIG + 12, 3), "D_true": (I_SIG + 15, 3),
     "gust": (I_GUST, 1),
 }
+
+
+def step_address() -> int:
+    """Address of ``native.step_function()`` (``ftsmc_step``), for ``call_step``."""
+    from .. import native
+    return int(ctypes.cast(native.step_function(), ctypes.c_void_p).value)
+
+
+@intrinsic
+def call_step(typingctx, addr, mptr, dptr, nsub):
+    """``ftsmc_step(mptr, dptr, nsub)`` through its address (an int64 argument).
+
+    Why not the ctypes function as an argument, as ``sim._run_chunk`` takes it: numba
+    unboxes a ctypes function argument in ~10 µs on every call from Python (measured here:
+    12.3 against 2.3 µs for a call with 12 arrays), which is once per chunk there but would
+    be once per ``env.step`` here. An address stays a plain integer, so the kernels cache."""
+    sig = types.int64(types.int64, types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        fnty = ir.FunctionType(i64, [i64, i64, i64])
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        return builder.call(fn, [args[1], args[2], args[3]])
+
+    return sig, codegen
 
 
 @njit(cache=True, nogil=True)
@@ -96,7 +125,7 @@ def observe(qpos, qvel, RP, t, cost, obs, info) -> None:
 
 
 @njit(cache=True, nogil=True)
-def hull_step(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k, RP, h,
+def hull_step(stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k, RP, h,
               action, scale, cost, obs, info) -> int:
     """Control period k of one hull under the action a (body frame, [−1, 1]³).
 
@@ -115,7 +144,7 @@ def hull_step(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k,
     if plant_pre_step(P, env[0], qpos, qvel, ctrl, udata, info[I_TAU_CMD:I_TAU_CMD + 3],
                       info[I_ZERO:I_ZERO + 3], info[I_SIG:I_SIG + 18]) != 0:
         return sim.STATUS_BAD_CMD
-    if stepf(mptr, dptr, nsub) != 0:
+    if call_step(stepaddr, mptr, dptr, nsub) != 0:
         return sim.STATUS_WARNING
     st = sim.step_post(k, P, env, seed, qpos, qvel)
     if st != sim.STATUS_NONFINITE:
@@ -123,13 +152,13 @@ def hull_step(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k,
     return st
 
 
-def _many_impl(stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seeds, k, RP, h,
+def _many_impl(stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seeds, k, RP, h,
                actions, scale, cost, active, obs, info, status):
     for j in prange(mptr.shape[0]):
         i = np.int64(j)  # typed-List indices are signed
         if not active[i]:
             continue
-        status[i] = hull_step(stepf, mptr[i], dptr[i], nsub, qpos[i], qvel[i], ctrl[i],
+        status[i] = hull_step(stepaddr, mptr[i], dptr[i], nsub, qpos[i], qvel[i], ctrl[i],
                               udata[i], P[i], env[i], seeds[i], k[i], RP[i], h[i], actions[i],
                               scale[i], cost[i], obs[i], info[i])
 

@@ -22,7 +22,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba.typed import List
 
-from .. import native, sim
+from .. import sim
 from ..validation import ConfigError
 from . import _core
 from .vessel_tracking import (
@@ -83,7 +83,7 @@ class VesselTrackingVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
         self.plants = [s.make_plant() for _ in range(n)]
-        self._stepf = native.step_function()
+        self._stepaddr = _core.step_address()
         pls = self.plants
         self._mptr = np.array([p.model._address for p in pls], dtype=np.int64)
         self._dptr = np.array([p.data._address for p in pls], dtype=np.int64)
@@ -152,7 +152,7 @@ class VesselTrackingVectorEnv(VectorEnv):
         old = numba.get_num_threads()
         numba.set_num_threads(min(self.nthread, numba.config.NUMBA_NUM_THREADS))
         try:
-            _core.step_many(self._stepf, self._mptr, self._dptr, self._nsub, self._qpos,
+            _core.step_many(self._stepaddr, self._mptr, self._dptr, self._nsub, self._qpos,
                             self._qvel, self._ctrl, self._udata, self._P, self._env,
                             self._seeds, self._k, self._RP, self._h, a, self._scale,
                             self._cost, active, self._obs, self._info, self._status)

@@ -28,7 +28,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from .. import native, sim
+from .. import sim
 from ..config import Config, apply_overrides
 from ..config import scenario as make_scenario
 from ..plant import Plant
@@ -157,11 +157,15 @@ def draw_seed(rng: np.random.Generator) -> int:
     return int(rng.integers(0, 2**63 - 1))
 
 
+_SLICES = tuple((k, (a, 0 if n == 1 else n)) for k, (a, n) in _core.INFO_SLICES.items())
+
+
 def info_dict(row: np.ndarray, status: int, k: int, seed: int) -> dict[str, Any]:
     """The info of one hull from its info row (copies)."""
+    row = row.copy()  # one copy; the entries are views of it
     out: dict[str, Any] = {}
-    for key, (a, n) in _core.INFO_SLICES.items():
-        out[key] = float(row[a]) if n == 1 else row[a:a + n].copy()
+    for key, (a, n) in _SLICES:
+        out[key] = row[a:a + n] if n else float(row[a])
     out["status"] = status
     out["step"] = k
     out["seed"] = seed
@@ -196,13 +200,15 @@ class VesselTrackingEnv(gym.Env):
         self.observation_space = observation_space()
         self.action_space = action_space()
         self.plant = self.settings.make_plant()
-        self._stepf = native.step_function()
+        self._stepaddr = _core.step_address()
         self._RP = _core.packed_reference(self.cfg)
         self._env = np.zeros(1)
         self._obs = np.zeros(_core.N_OBS)
         self._info = np.zeros(_core.I_SIZE)
         self._k = 0
         self._seed = self.cfg.seed
+        self._useed = np.uint64(self._seed)
+        self._h = self.plant.h
         self._status = sim.STATUS_OK
         self._needs_reset = True
         self._renderer = None
@@ -221,6 +227,7 @@ class VesselTrackingEnv(gym.Env):
         self._seed = check_seed(seed) if seed is not None else draw_seed(self.np_random)
         reset_hull(self.plant, self.settings, self._RP, self._seed, options, self._env,
                    self._obs, self._info)
+        self._useed = np.uint64(self._seed)
         self._k = 0
         self._status = sim.STATUS_OK
         self._needs_reset = False
@@ -230,13 +237,17 @@ class VesselTrackingEnv(gym.Env):
         if self._needs_reset:
             raise RuntimeError("call reset() first (the episode has not started or has ended)")
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != (3,) or not np.all(np.isfinite(a)):
+        if a.shape != (3,):
+            raise ConfigError("action", "must be 3 finite numbers (clipped to [-1, 1])",
+                              a.shape)
+        mptr, dptr, nsub, qpos, qvel, ctrl, udata, P = self._args
+        st = _core.hull_step(self._stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P,
+                             self._env, self._useed, self._k, self._RP, self._h,
+                             a, self.settings.scale, self.settings.cost, self._obs, self._info)
+        if st == sim.STATUS_BAD_CMD and not np.all(np.isfinite(a)):
+            # the kernel checked the action before touching the plant: nothing happened
             raise ConfigError("action", "must be 3 finite numbers (clipped to [-1, 1])",
                               a.tolist())
-        mptr, dptr, nsub, qpos, qvel, ctrl, udata, P = self._args
-        st = _core.hull_step(self._stepf, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P,
-                             self._env, np.uint64(self._seed), self._k, self._RP, self.plant.h,
-                             a, self.settings.scale, self.settings.cost, self._obs, self._info)
         self._k += 1
         self._status = st
         terminated = st != sim.STATUS_OK
