@@ -87,6 +87,25 @@ def test_env_reproduces_sim_run(scen, kw):
     np.testing.assert_allclose(np.array(tau), res.tau, rtol=1e-15, atol=0)
 
 
+def test_observer_d_hat_matches_the_ftsmc_run():
+    """With ``observe_d_hat`` the TSM observer (eq. 9, 10, 12) runs on the agent's command:
+    fed the FTSMC's own commands (paper-4.1, nothing clipped) its D̂ is the run's D̂."""
+    cfg = config.scenario("paper-4.1", duration=1.0, seed=2)
+    res = sim.run(cfg)
+    env = VesselTrackingEnv(config=cfg, action_scale=(1e15, 1e15, 1e15), observe_d_hat=True)
+    assert env.observation_space.shape == (21,)
+    obs, info = env.reset(seed=cfg.seed)
+    d = [obs[18:21]]
+    for k in range(res.t.size - 1):
+        obs, *_, info = env.step(res.tau_cmd[k] / env.settings.scale)
+        d.append(obs[18:21])
+        assert np.array_equal(info["D_hat"], obs[18:21])
+    big = np.abs(res.D_hat).max()
+    assert big > 1.0  # D̂ is far from zero here: the comparison means something
+    np.testing.assert_allclose(np.array(d), res.D_hat, rtol=0, atol=1e-11 * big)
+    assert "D_hat" not in VesselTrackingEnv(config=cfg).reset(seed=0)[1]
+
+
 def _drive_singles(n, seed, actions, **kw):
     """N single envs seeded seed + i, with Gymnasium's next-step autoreset by hand."""
     envs = [VesselTrackingEnv(**kw) for _ in range(n)]
@@ -108,10 +127,11 @@ def _drive_singles(n, seed, actions, **kw):
     return first, out
 
 
-@pytest.mark.parametrize("nthread", [1, 2])
-def test_vector_rows_equal_single_envs(nthread):
+@pytest.mark.parametrize("nthread,dhat", [(1, False), (2, True)])
+def test_vector_rows_equal_single_envs(nthread, dhat):
     n, seed = 3, 40
-    kw = dict(scenario="paper-4.2", overrides={"duration": 0.012})  # 12 steps: autoresets
+    kw = dict(scenario="paper-4.2", overrides={"duration": 0.012},  # 12 steps: autoresets
+              observe_d_hat=dhat)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1.5, 1.5, size=(30, n, 3))  # some beyond [-1, 1]: clipped
     venv = VesselTrackingVectorEnv(n, nthread=nthread, **kw)
@@ -126,7 +146,8 @@ def test_vector_rows_equal_single_envs(nthread):
             o, r, te, tr, inf = row[i]
             assert np.array_equal(obs[i], o)
             assert rew[i] == r and term[i] == te and trunc[i] == tr
-            for key in ("eta", "nu", "tau", "tau_cmd", "w_env", "gust", "seed", "step"):
+            for key in ("eta", "nu", "tau", "tau_cmd", "w_env", "gust", "seed", "step") + \
+                    (("D_hat",) if dhat else ()):
                 assert np.array_equal(info[key][i], inf[key]), key
             n_done += tr
     assert n_done == 2 * n  # two episode ends per hull were crossed

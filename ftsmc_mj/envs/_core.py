@@ -30,15 +30,21 @@ from numba import njit, prange, types
 from numba.extending import intrinsic
 
 from .. import hydro, sim
+from ..controller import F_BETA, F_EPS, F_K, F_MINV, F_PHI, F_PQ, _switch
+from ..controller import F_D as F_DAMP
+from ..controller import sig as sig_pow
 from ..plant import plant_pre_step
 
-N_OBS = 18
-OBS_NAMES = ("e", "e_dot", "nu", "y_d", "y_d_dot", "y_d_ddot")  # 3 entries each, in order
+N_OBS = 18         # 21 with the observer's D̂ (``observe_d_hat``)
+OBS_NAMES = ("e", "e_dot", "nu", "y_d", "y_d_dot", "y_d_ddot", "D_hat")  # 3 each, in order
 
 I_T, I_ETA, I_ETA_DOT, I_NU, I_YD, I_YD1, I_YD2 = 0, 1, 4, 7, 10, 13, 16
 I_ACTION, I_TAU_CMD, I_SIG = 19, 22, 25          # I_SIG: the 18 signals of plant_pre_step
 I_GUST, I_REWARD, I_ZERO = 43, 44, 45            # I_ZERO: 3 entries that stay zero (w_exo)
-I_SIZE = 48
+I_DHAT = 48
+I_SIZE = 51
+#: observer state per hull: z (0:3), the observer term of eq. 10 at the current step (3:6)
+Z_SIZE = 6
 
 #: info key -> (start, length) in the info row
 INFO_SLICES = {
@@ -46,7 +52,7 @@ INFO_SLICES = {
     "y_d": (I_YD, 3), "y_d_dot": (I_YD1, 3), "y_d_ddot": (I_YD2, 3),
     "action": (I_ACTION, 3), "tau_cmd": (I_TAU_CMD, 3), "tau": (I_SIG + 6, 3),
     "w_env": (I_SIG + 9, 3), "wind": (I_SIG + 12, 3), "D_true": (I_SIG + 15, 3),
-    "gust": (I_GUST, 1),
+    "gust": (I_GUST, 1), "D_hat": (I_DHAT, 3),
 }
 
 
@@ -92,6 +98,46 @@ def packed_reference(cfg) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
+def observer_output(CP, zs, qpos, qvel, dhat) -> None:
+    r"""The TSM disturbance observer's term and estimate at the current state (eq. 9, 12):
+
+    S = z − η̇ (9), o = −K S − β sgn(S) − ε sig^{p/q}(S) − F(x) sgn(S), D̂ = o − f(x) (12),
+
+    with the FTSMC's packed gains and model ``CP`` (``controller.F_*`` layout) and the same
+    operations, in the same order, as ``controller.ftsmc_kernel``. Stores o in ``zs[3:6]``
+    (for ``observer_advance``) and D̂ (NED; m/s², m/s², rad/s²) in ``dhat``."""
+    psi = qpos[2]
+    c, s = math.cos(psi), math.sin(psi)
+    u, v, r = hydro.n2b3(c, s, qvel[0], qvel[1], qvel[2])
+    Minv = CP[F_MINV:F_MINV + 9].reshape(3, 3)
+    D = CP[F_DAMP:F_DAMP + 9].reshape(3, 3)
+    f = hydro.design_f3(Minv, D, c, s, u, v, r)
+    phi, pq = CP[F_PHI], CP[F_PQ]
+    for i in range(3):
+        S = zs[i] - qvel[i]                                               # (9)
+        sw = _switch(S, phi)
+        o = (-CP[F_K + i] * S - CP[F_BETA + i] * sw - CP[F_EPS + i] * sig_pow(S, pq)
+             - abs(f[i]) * sw)
+        zs[3 + i] = o
+        dhat[i] = o - f[i]                                                # (12)
+
+
+@njit(cache=True, nogil=True)
+def observer_advance(CP, zs, qpos, tau_cmd, h) -> None:
+    r"""ż = o + g(x) ν̂ of eq. 10 over one period (Euler, as the FTSMC), with the agent's
+    command in place of the FTSMC's: g(x) ν̂ = R(ψ) M⁻¹ τ_cmd (eq. 33; ν̂ before saturation,
+    so that D̂ estimates D = g Δu + d of eq. 8)."""
+    psi = qpos[2]
+    c, s = math.cos(psi), math.sin(psi)
+    Minv = CP[F_MINV:F_MINV + 9].reshape(3, 3)
+    m0, m1, m2 = hydro.mv3(Minv, tau_cmd[0], tau_cmd[1], tau_cmd[2])
+    g0, g1, g2 = hydro.b2n3(c, s, m0, m1, m2)
+    zs[0] += h * (zs[3] + g0)
+    zs[1] += h * (zs[4] + g1)
+    zs[2] += h * (zs[5] + g2)
+
+
+@njit(cache=True, nogil=True)
 def observe(qpos, qvel, RP, t, cost, obs, info) -> None:
     """Observation and info (state part) at time t, and the reward of eq. (R) of docs/gym.md:
 
@@ -126,13 +172,16 @@ def observe(qpos, qvel, RP, t, cost, obs, info) -> None:
 
 @njit(cache=True, nogil=True)
 def hull_step(stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k, RP, h,
-              action, scale, cost, obs, info) -> int:
+              action, scale, cost, obs, info, CP, zs) -> int:
     """Control period k of one hull under the action a (body frame, [−1, 1]³).
 
     τ_cmd = clip(a, −1, 1) ⊙ scale (N, N, N·m), then the plant as in ``sim.run``: saturation
     by the motors when enabled, wind of t_k held, per-stage physics, gust update
     (``env[0]``). Writes ``obs``/``info`` at t_{k+1}; returns a ``sim.STATUS_*`` (obs and
-    info are left at t_k for STATUS_BAD_CMD, STATUS_WARNING and STATUS_NONFINITE)."""
+    info are left at t_k for STATUS_BAD_CMD, STATUS_WARNING and STATUS_NONFINITE).
+
+    With ``obs`` of 21 entries the TSM observer (``CP``, state ``zs``) is advanced with
+    τ_cmd and its D̂ at t_{k+1} fills ``obs[18:21]``."""
     for i in range(3):
         a = action[i]
         if not math.isfinite(a):
@@ -144,23 +193,29 @@ def hull_step(stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed,
     if plant_pre_step(P, env[0], qpos, qvel, ctrl, udata, info[I_TAU_CMD:I_TAU_CMD + 3],
                       info[I_ZERO:I_ZERO + 3], info[I_SIG:I_SIG + 18]) != 0:
         return sim.STATUS_BAD_CMD
+    use_obs = obs.shape[0] > N_OBS
+    if use_obs:
+        observer_advance(CP, zs, qpos, info[I_TAU_CMD:I_TAU_CMD + 3], h)
     if call_step(stepaddr, mptr, dptr, nsub) != 0:
         return sim.STATUS_WARNING
     st = sim.step_post(k, P, env, seed, qpos, qvel)
     if st != sim.STATUS_NONFINITE:
         observe(qpos, qvel, RP, (k + 1) * h, cost, obs, info)
+        if use_obs:
+            observer_output(CP, zs, qpos, qvel, info[I_DHAT:I_DHAT + 3])
+            obs[18:21] = info[I_DHAT:I_DHAT + 3]
     return st
 
 
 def _many_impl(stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seeds, k, RP, h,
-               actions, scale, cost, active, obs, info, status):
+               actions, scale, cost, active, obs, info, status, CP, zs):
     for j in prange(mptr.shape[0]):
         i = np.int64(j)  # typed-List indices are signed
         if not active[i]:
             continue
         status[i] = hull_step(stepaddr, mptr[i], dptr[i], nsub, qpos[i], qvel[i], ctrl[i],
                               udata[i], P[i], env[i], seeds[i], k[i], RP[i], h[i], actions[i],
-                              scale[i], cost[i], obs[i], info[i])
+                              scale[i], cost[i], obs[i], info[i], CP[i], zs[i])
 
 
 #: N hulls, one control period each, in one compiled call (``prange``; threads set by

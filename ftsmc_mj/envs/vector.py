@@ -78,7 +78,7 @@ class VesselTrackingVectorEnv(VectorEnv):
         self.num_envs = n = int(num_envs)
         self.nthread = int(nthread) or (numba.config.NUMBA_NUM_THREADS or 1)
         self.render_mode = None
-        self.single_observation_space = observation_space()
+        self.single_observation_space = observation_space(s.n_obs)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
@@ -98,7 +98,9 @@ class VesselTrackingVectorEnv(VectorEnv):
         self._env = np.zeros((n, 1))
         self._seeds = np.zeros(n, dtype=np.uint64)
         self._k = np.zeros(n, dtype=np.int64)
-        self._obs = np.zeros((n, _core.N_OBS))
+        self._obs = np.zeros((n, s.n_obs))
+        self._zs = np.zeros((n, _core.Z_SIZE))
+        self._CP = np.tile(s.CP, (n, 1))
         self._info = np.zeros((n, _core.I_SIZE))
         self._status = np.zeros(n, dtype=np.int64)
         self._autoreset = np.zeros(n, dtype=bool)
@@ -115,7 +117,7 @@ class VesselTrackingVectorEnv(VectorEnv):
             gs = draw_seed(self._rngs[i])
         self._seeds[i] = gs
         reset_hull(self.plants[i], self.settings, self._RP[i], gs, options, self._env[i],
-                   self._obs[i], self._info[i])
+                   self._obs[i], self._info[i], self._zs[i])
         self._k[i] = 0
         self._status[i] = sim.STATUS_OK
 
@@ -155,7 +157,8 @@ class VesselTrackingVectorEnv(VectorEnv):
             _core.step_many(self._stepaddr, self._mptr, self._dptr, self._nsub, self._qpos,
                             self._qvel, self._ctrl, self._udata, self._P, self._env,
                             self._seeds, self._k, self._RP, self._h, a, self._scale,
-                            self._cost, active, self._obs, self._info, self._status)
+                            self._cost, active, self._obs, self._info, self._status,
+                            self._CP, self._zs)
         finally:
             numba.set_num_threads(old)
         self._k[active] += 1
@@ -175,6 +178,8 @@ class VesselTrackingVectorEnv(VectorEnv):
         out: dict[str, Any] = {}
         m = self._mask
         for key, (a, w) in _core.INFO_SLICES.items():
+            if key == "D_hat" and not self.settings.observe_d_hat:
+                continue
             out[key] = self._info[:, a].copy() if w == 1 else self._info[:, a:a + w].copy()
             out["_" + key] = m
         for key, arr in (("status", self._status), ("step", self._k),

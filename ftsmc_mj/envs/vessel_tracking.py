@@ -31,8 +31,9 @@ import numpy as np
 from .. import sim
 from ..config import Config, apply_overrides
 from ..config import scenario as make_scenario
+from ..controller import FTSMC
 from ..plant import Plant
-from ..validation import ConfigError, check_finite_array, check_int
+from ..validation import ConfigError, check_bool, check_finite_array, check_int
 from . import _core
 
 DEFAULT_REWARD_WEIGHTS = (1.0, 1.0, 100.0)
@@ -40,7 +41,7 @@ DEFAULT_ACTION_COST = 0.01
 RESET_OPTIONS = ("eta0", "eta_dot0")
 MAX_SCALE = 1e15  # the plant refuses commands beyond ~1.05e15 (plant.MAX_CTRL)
 _KWARGS = ("scenario", "overrides", "config", "action_scale", "reward_weights", "action_cost",
-           "max_error", "render_mode", "render_size")
+           "max_error", "observe_d_hat", "render_mode", "render_size")
 
 
 def nominal_scale(cfg: Config) -> np.ndarray:
@@ -65,7 +66,7 @@ class EnvSettings:
                  config: Config | None = None, action_scale: Sequence[float] | None = None,
                  reward_weights: Sequence[float] = DEFAULT_REWARD_WEIGHTS,
                  action_cost: float = DEFAULT_ACTION_COST, max_error: float | None = None,
-                 render_mode: str | None = None,
+                 observe_d_hat: bool = False, render_mode: str | None = None,
                  render_size: tuple[int, int] = (480, 640)) -> None:
         if config is not None:
             if not isinstance(config, Config):
@@ -102,6 +103,11 @@ class EnvSettings:
                                   float(me))
             max_error = float(me)
         self.max_error = max_error
+        self.observe_d_hat = check_bool("observe_d_hat", observe_d_hat)
+        self.n_obs = _core.N_OBS + (3 if self.observe_d_hat else 0)
+        # the TSM observer's gains and model: the FTSMC's of the configuration (cfg.ftsmc,
+        # cfg.vessel), as sim.run would build it
+        self.CP = FTSMC(cfg.ftsmc, cfg.vessel).P.copy()
         if render_mode not in (None, "rgb_array"):
             raise ConfigError("render_mode", "must be None or 'rgb_array'", render_mode)
         self.render_mode = render_mode
@@ -117,8 +123,8 @@ class EnvSettings:
                      plant=c.plant, control_period=c.control_period, seed=c.seed)
 
 
-def observation_space() -> gym.spaces.Box:
-    return gym.spaces.Box(-np.inf, np.inf, shape=(_core.N_OBS,), dtype=np.float64)
+def observation_space(n: int = _core.N_OBS) -> gym.spaces.Box:
+    return gym.spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
 
 
 def action_space() -> gym.spaces.Box:
@@ -127,9 +133,10 @@ def action_space() -> gym.spaces.Box:
 
 def reset_hull(plant: Plant, settings: EnvSettings, RP: np.ndarray, gust_seed: int,
                options: Mapping[str, Any] | None, env: np.ndarray, obs: np.ndarray,
-               info: np.ndarray) -> None:
+               info: np.ndarray, zs: np.ndarray) -> None:
     """Put one hull at t = 0 (``cfg.eta0``/``eta_dot0`` or ``options``) with gust seed
-    ``gust_seed``; ``env``, ``obs``, ``info`` (rows) receive its state."""
+    ``gust_seed``; ``env``, ``obs``, ``info``, ``zs`` (rows) receive its state. The
+    observer starts at z(0) = η̇(0) (eq. 35, S(0) = 0)."""
     eta0, eta_dot0 = settings.cfg.eta0, settings.cfg.eta_dot0
     if options:
         if not isinstance(options, Mapping):
@@ -145,7 +152,14 @@ def reset_hull(plant: Plant, settings: EnvSettings, RP: np.ndarray, gust_seed: i
     plant.reset(eta0, eta_dot0)
     env[0] = 0.0
     info[:] = 0.0
-    _core.observe(plant.data.qpos, plant.data.qvel, RP, 0.0, settings.cost, obs, info)
+    d = plant.data
+    _core.observe(d.qpos, d.qvel, RP, 0.0, settings.cost, obs, info)
+    zs[:] = 0.0
+    zs[:3] = d.qvel[:3]
+    if settings.observe_d_hat:
+        dh = info[_core.I_DHAT:_core.I_DHAT + 3]
+        _core.observer_output(settings.CP, zs, d.qpos, d.qvel, dh)
+        obs[_core.N_OBS:] = dh
 
 
 def check_seed(seed: Any) -> int:
@@ -157,14 +171,16 @@ def draw_seed(rng: np.random.Generator) -> int:
     return int(rng.integers(0, 2**63 - 1))
 
 
-_SLICES = tuple((k, (a, 0 if n == 1 else n)) for k, (a, n) in _core.INFO_SLICES.items())
+_SLICES_ALL = tuple((k, (a, 0 if n == 1 else n)) for k, (a, n) in _core.INFO_SLICES.items())
+_SLICES = tuple(x for x in _SLICES_ALL if x[0] != "D_hat")  # D̂ only with observe_d_hat
 
 
-def info_dict(row: np.ndarray, status: int, k: int, seed: int) -> dict[str, Any]:
+def info_dict(row: np.ndarray, status: int, k: int, seed: int,
+              slices=_SLICES) -> dict[str, Any]:
     """The info of one hull from its info row (copies)."""
     row = row.copy()  # one copy; the entries are views of it
     out: dict[str, Any] = {}
-    for key, (a, n) in _SLICES:
+    for key, (a, n) in slices:
         out[key] = row[a:a + n] if n else float(row[a])
     out["status"] = status
     out["step"] = k
@@ -197,14 +213,16 @@ class VesselTrackingEnv(gym.Env):
         self.settings = EnvSettings(scenario, overrides, **known)
         self.cfg = self.settings.cfg
         self.render_mode = self.settings.render_mode
-        self.observation_space = observation_space()
+        self.observation_space = observation_space(self.settings.n_obs)
         self.action_space = action_space()
         self.plant = self.settings.make_plant()
         self._stepaddr = _core.step_address()
         self._RP = _core.packed_reference(self.cfg)
         self._env = np.zeros(1)
-        self._obs = np.zeros(_core.N_OBS)
+        self._obs = np.zeros(self.settings.n_obs)
         self._info = np.zeros(_core.I_SIZE)
+        self._zs = np.zeros(_core.Z_SIZE)
+        self._slices = _SLICES_ALL if self.settings.observe_d_hat else _SLICES
         self._k = 0
         self._seed = self.cfg.seed
         self._useed = np.uint64(self._seed)
@@ -226,12 +244,13 @@ class VesselTrackingEnv(gym.Env):
         super().reset(seed=seed)
         self._seed = check_seed(seed) if seed is not None else draw_seed(self.np_random)
         reset_hull(self.plant, self.settings, self._RP, self._seed, options, self._env,
-                   self._obs, self._info)
+                   self._obs, self._info, self._zs)
         self._useed = np.uint64(self._seed)
         self._k = 0
         self._status = sim.STATUS_OK
         self._needs_reset = False
-        return self._obs.copy(), info_dict(self._info, sim.STATUS_OK, 0, self._seed)
+        return self._obs.copy(), info_dict(self._info, sim.STATUS_OK, 0, self._seed,
+                                           self._slices)
 
     def step(self, action):
         if self._needs_reset:
@@ -243,7 +262,8 @@ class VesselTrackingEnv(gym.Env):
         mptr, dptr, nsub, qpos, qvel, ctrl, udata, P = self._args
         st = _core.hull_step(self._stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P,
                              self._env, self._useed, self._k, self._RP, self._h,
-                             a, self.settings.scale, self.settings.cost, self._obs, self._info)
+                             a, self.settings.scale, self.settings.cost, self._obs, self._info,
+                             self.settings.CP, self._zs)
         if st == sim.STATUS_BAD_CMD and not np.all(np.isfinite(a)):
             # the kernel checked the action before touching the plant: nothing happened
             raise ConfigError("action", "must be 3 finite numbers (clipped to [-1, 1])",
@@ -256,7 +276,7 @@ class VesselTrackingEnv(gym.Env):
         truncated = (not terminated) and self._k >= self.cfg.n_steps
         if terminated or truncated:
             self._needs_reset = True
-        info = info_dict(self._info, st, self._k, self._seed)
+        info = info_dict(self._info, st, self._k, self._seed, self._slices)
         return self._obs.copy(), float(self._info[_core.I_REWARD]), terminated, truncated, info
 
     # ----------------------------------------------------------------- rendering
