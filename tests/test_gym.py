@@ -61,10 +61,15 @@ def test_make_and_render_in_a_fresh_process():
 
 
 def test_make_vec_uses_the_batched_engine():
-    envs = gymnasium.make_vec(ENV_ID, num_envs=2, scenario="calm")
+    envs = gymnasium.make_vec(ENV_ID, num_envs=2, scenario="calm", max_episode_steps=3)
     assert isinstance(envs.unwrapped, VesselTrackingVectorEnv)
     obs, _ = envs.reset(seed=0)
     assert obs.shape == (2, 18)
+    for k in range(3):
+        *_, term, trunc, info = envs.step(np.zeros((2, 3)))
+    assert trunc.all() and not term.any() and (info["step"] == 3).all()
+    *_, term, trunc, info = envs.step(np.zeros((2, 3)))  # next-step autoreset
+    assert (info["step"] == 0).all() and not trunc.any()
 
 
 @pytest.mark.parametrize("scen,kw", [("paper-4.2", {}),

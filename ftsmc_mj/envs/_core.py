@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, prange, types
+from numba import carray, njit, prange, types
 from numba.extending import intrinsic
 
 from .. import hydro, sim
@@ -207,17 +207,54 @@ def hull_step(stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed,
     return st
 
 
-def _many_impl(stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seeds, k, RP, h,
-               actions, scale, cost, active, obs, info, status, CP, zs):
+@intrinsic
+def _f64_ptr(typingctx, addr):
+    """A float64 pointer from an address (int64), for ``numba.carray``."""
+    ptr_t = types.CPointer(types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(ptr_t))
+
+    return ptr_t(types.int64), codegen
+
+
+@njit(cache=True, nogil=True)
+def _hull_at(i, stepaddr, mptr, dptr, nsub, adr, sz, P, env, seeds, k, RP, h, actions, scale,
+             cost, obs, info, CP, zs) -> int:
+    """``hull_step`` of hull i, its MjData arrays (qpos, qvel, ctrl, userdata) seen through
+    their addresses ``adr[i]`` and sizes ``sz``: a numba typed List of the arrays costs
+    ~4 µs per list to unbox on every call from Python (16 µs for the four, measured here),
+    an (N, 4) address array nothing. MjData arrays never move (MuJoCo allocates them once)."""
+    qpos = carray(_f64_ptr(adr[i, 0]), (sz[0],))
+    qvel = carray(_f64_ptr(adr[i, 1]), (sz[1],))
+    ctrl = carray(_f64_ptr(adr[i, 2]), (sz[2],))
+    udata = carray(_f64_ptr(adr[i, 3]), (sz[3],))
+    return hull_step(stepaddr, mptr[i], dptr[i], nsub, qpos, qvel, ctrl, udata, P[i], env[i],
+                     seeds[i], k[i], RP[i], h[i], actions[i], scale[i], cost[i], obs[i],
+                     info[i], CP[i], zs[i])
+
+
+def _many_impl(stepaddr, mptr, dptr, nsub, adr, sz, P, env, seeds, k, RP, h, actions, scale,
+               cost, active, obs, info, status, CP, zs):
     for j in prange(mptr.shape[0]):
-        i = np.int64(j)  # typed-List indices are signed
-        if not active[i]:
-            continue
-        status[i] = hull_step(stepaddr, mptr[i], dptr[i], nsub, qpos[i], qvel[i], ctrl[i],
-                              udata[i], P[i], env[i], seeds[i], k[i], RP[i], h[i], actions[i],
-                              scale[i], cost[i], obs[i], info[i], CP[i], zs[i])
+        i = np.int64(j)
+        if active[i]:
+            status[i] = _hull_at(i, stepaddr, mptr, dptr, nsub, adr, sz, P, env, seeds, k, RP,
+                                 h, actions, scale, cost, obs, info, CP, zs)
+
+
+def _serial_impl(stepaddr, mptr, dptr, nsub, adr, sz, P, env, seeds, k, RP, h, actions,
+                 scale, cost, active, obs, info, status, CP, zs):
+    for i in range(mptr.shape[0]):
+        if active[i]:
+            status[i] = _hull_at(i, stepaddr, mptr, dptr, nsub, adr, sz, P, env, seeds, k, RP,
+                                 h, actions, scale, cost, obs, info, CP, zs)
 
 
 #: N hulls, one control period each, in one compiled call (``prange``; threads set by
 #: ``numba.set_num_threads``). Rows equal ``hull_step`` of each hull alone.
 step_many = njit(cache=True, nogil=True, parallel=True)(_many_impl)
+#: the same on one thread without a parallel region: waking numba's thread pool costs
+#: 20–400 µs per call on this loaded 2-core machine, which is all of a small batch's step.
+#: (A separate Python function: numba keys its cache by function, see ``batch.py``.)
+step_serial = njit(cache=True, nogil=True)(_serial_impl)

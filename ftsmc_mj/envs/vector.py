@@ -1,6 +1,7 @@
 r"""``VesselTrackingVectorEnv``: N hulls of ``VesselTrackingEnv`` stepped together, one
 compiled call per ``step`` (``_core.step_many``: numba ``prange`` over one MjData per hull,
-the engine of ``batch.BatchRun``'s ``"threads"``), for ``gymnasium.make_vec``.
+the engine of ``batch.BatchRun``'s ``"threads"``; ``_core.step_serial`` on one thread), for
+``gymnasium.make_vec``.
 
 Row i is bit for bit the single env seeded s + i when ``reset(seed=s)`` (or seeded
 ``seed[i]`` with a list), stepped with row i of the actions, with Gymnasium's next-step
@@ -20,7 +21,6 @@ import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba.typed import List
 
 from .. import sim
 from ..validation import ConfigError
@@ -87,8 +87,12 @@ class VesselTrackingVectorEnv(VectorEnv):
         pls = self.plants
         self._mptr = np.array([p.model._address for p in pls], dtype=np.int64)
         self._dptr = np.array([p.data._address for p in pls], dtype=np.int64)
-        self._qpos, self._qvel, self._ctrl, self._udata = (
-            List([getattr(p.data, f) for p in pls]) for f in ("qpos", "qvel", "ctrl", "userdata"))
+        fields = ("qpos", "qvel", "ctrl", "userdata")
+        self._adr = np.array([[getattr(p.data, f).ctypes.data for f in fields] for p in pls],
+                             dtype=np.int64)
+        self._sz = np.array([getattr(pls[0].data, f).size for f in fields], dtype=np.int64)
+        if any(getattr(p.data, f).size != z for p in pls for f, z in zip(fields, self._sz)):
+            raise ValueError("every hull of a vector env must have the same model sizes")
         self._P = np.array([p.P for p in pls])
         self._nsub = pls[0].n_sub
         self._h = np.full(n, pls[0].h)
@@ -151,36 +155,43 @@ class VesselTrackingVectorEnv(VectorEnv):
             raise ConfigError("actions", f"must be a finite array of shape ({self.num_envs}, 3)",
                               a.shape)
         active = ~self._autoreset
-        old = numba.get_num_threads()
-        numba.set_num_threads(min(self.nthread, numba.config.NUMBA_NUM_THREADS))
-        try:
-            _core.step_many(self._stepaddr, self._mptr, self._dptr, self._nsub, self._qpos,
-                            self._qvel, self._ctrl, self._udata, self._P, self._env,
-                            self._seeds, self._k, self._RP, self._h, a, self._scale,
-                            self._cost, active, self._obs, self._info, self._status,
-                            self._CP, self._zs)
-        finally:
-            numba.set_num_threads(old)
-        self._k[active] += 1
-        term = active & (self._status != sim.STATUS_OK)
+        args = (self._stepaddr, self._mptr, self._dptr, self._nsub, self._adr, self._sz,
+                self._P, self._env, self._seeds, self._k, self._RP, self._h, a, self._scale,
+                self._cost, active, self._obs, self._info, self._status, self._CP, self._zs)
+        nt = min(self.nthread, numba.config.NUMBA_NUM_THREADS)
+        if nt <= 1:
+            _core.step_serial(*args)
+        else:
+            old = numba.get_num_threads()
+            numba.set_num_threads(nt)
+            try:
+                _core.step_many(*args)
+            finally:
+                numba.set_num_threads(old)
+        self._k += active
+        term = self._status != sim.STATUS_OK
         me = self.settings.max_error
         if me is not None:
-            term |= active & (np.hypot(self._obs[:, 0], self._obs[:, 1]) > me)
-        trunc = active & ~term & (self._k >= self.max_steps)
-        rew = np.where(active, self._info[:, _core.I_REWARD], 0.0)
-        if not active.all():
-            for i in np.flatnonzero(~active):
-                self._reset_hull(int(i), None, None)
+            term |= np.hypot(self._obs[:, 0], self._obs[:, 1]) > me
+        trunc = ~term & (self._k >= self.max_steps)
+        rew = self._info[:, _core.I_REWARD].copy()
+        if self._autoreset.any():
+            for i in np.flatnonzero(self._autoreset):
+                self._reset_hull(int(i), None, None)  # status 0, k 0
+            term &= active
+            trunc &= active
+            rew[self._autoreset] = 0.0
         self._autoreset = term | trunc
         return self._obs.copy(), rew, term, trunc, self._infos()
 
     def _infos(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
         m = self._mask
+        rows = self._info.copy()  # one copy; the entries are views of it
         for key, (a, w) in _core.INFO_SLICES.items():
             if key == "D_hat" and not self.settings.observe_d_hat:
                 continue
-            out[key] = self._info[:, a].copy() if w == 1 else self._info[:, a:a + w].copy()
+            out[key] = rows[:, a] if w == 1 else rows[:, a:a + w]
             out["_" + key] = m
         for key, arr in (("status", self._status), ("step", self._k),
                          ("seed", self._seeds.astype(np.int64))):

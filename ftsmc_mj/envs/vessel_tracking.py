@@ -8,8 +8,9 @@ place of the controller (Gymnasium API; docs/gym.md).
   2e10 N·m), so a = 0 is τ = 0 and ±1 reaches both limits. The plant saturates τ_cmd to
   eq. 38 when ``saturation.enabled`` (paper-4.2), exactly as for the controllers.
 * **Observation** (18,) float64 at t_{k+1}: e = η − y_d (m, m, rad; ψ wrapped), ė = η̇ − ẏ_d,
-  ν (body), y_d, ẏ_d, ÿ_d (NED). D̂ is not observed: it needs the paper's observer (eq. 9–12)
-  run on the agent's command, which is not part of this env (docs/gym.md).
+  ν (body), y_d, ẏ_d, ÿ_d (NED); with ``observe_d_hat=True`` (21,): also D̂ (NED) of the
+  paper's TSM disturbance observer (eq. 9, 10, 12; the FTSMC's gains and model) driven by
+  the agent's τ_cmd (``_core.observer_output``/``observer_advance``).
 * **Reward** r = −(w_n e_n² + w_e e_e² + w_ψ e_ψ² + λ‖a‖²) with e at t_{k+1} and a the clipped
   action; defaults w = (1 m⁻², 1 m⁻², 100 rad⁻²) (0.1 rad weighs as 1 m), λ = 0.01.
 * **Termination**: the plant failed (``info["status"]`` ≠ 0: state out of the physical
@@ -199,6 +200,7 @@ class VesselTrackingEnv(gym.Env):
         reward_weights: (w_n, w_e, w_ψ) on the squared tracking error (m⁻², m⁻², rad⁻²).
         action_cost: λ on ‖a‖².
         max_error: terminate when the horizontal tracking error exceeds it (m); None: never.
+        observe_d_hat: append the TSM observer's D̂ (eq. 12) to the observation.
         render_mode: None or ``"rgb_array"`` (MuJoCo's offscreen renderer; on a machine
             without a display set ``MUJOCO_GL=egl`` before anything imports mujoco).
         render_size: (height, width) of rendered frames (pixels).
