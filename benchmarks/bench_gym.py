@@ -8,7 +8,7 @@ paper-4.2 configurations, the FTSMC in the loop), side by side in one run.
 * vector env: ``VesselTrackingVectorEnv.step`` at N = 256 (one compiled call over the hulls
   per step, plus the Python work: action checks, info arrays), per hull-step, for 1 and 2
   threads, next to ``batch.run_batch`` of 256 configurations (one compiled call per chunk of
-  many steps, every row recorded).
+  many steps, every row recorded); the same at N = 16.
 
 Medians of 3 interleaved rounds. Run: ``python benchmarks/bench_gym.py [--quick]``.
 """
@@ -57,24 +57,24 @@ def sim_run(steps: int) -> float:
     return (time.perf_counter() - t) / steps * 1e6
 
 
-def vector_env(steps: int, nthread: int) -> float:
-    venv = VesselTrackingVectorEnv(N, "paper-4.2", overrides={"duration": 1e5},
+def vector_env(steps: int, nthread: int, n: int = N) -> float:
+    venv = VesselTrackingVectorEnv(n, "paper-4.2", overrides={"duration": 1e5},
                                    nthread=nthread)
     venv.reset(seed=0)
-    a = np.random.default_rng(0).uniform(-1, 1, size=(N, 3))
+    a = np.random.default_rng(0).uniform(-1, 1, size=(n, 3))
     t = time.perf_counter()
     for _ in range(steps):
         venv.step(a)
-    return (time.perf_counter() - t) / (steps * N) * 1e6
+    return (time.perf_counter() - t) / (steps * n) * 1e6
 
 
-def closed_batch(steps: int, nthread: int) -> float:
+def closed_batch(steps: int, nthread: int, n: int = N) -> float:
     base = config.scenario("paper-4.2", duration=steps * 0.001)
-    cfgs = [config.apply_overrides(base, {"seed": i}) for i in range(N)]
+    cfgs = [config.apply_overrides(base, {"seed": i}) for i in range(n)]
     br = batch.BatchRun(cfgs, nthread=nthread)
     t = time.perf_counter()
     br.run()
-    return (time.perf_counter() - t) / (steps * N) * 1e6
+    return (time.perf_counter() - t) / (steps * n) * 1e6
 
 
 def main() -> None:
@@ -93,15 +93,16 @@ def main() -> None:
     print(f"single env, {n1} steps: env.step {s:.2f} µs | Plant.step {p:.2f} µs | "
           f"sim.run (FTSMC, compiled loop) {r:.2f} µs per step | env.step / sim.run "
           f"{s / r:.2f}")
-    print(f"N = {N}, {nv} steps, µs per hull-step:")
-    print("threads   vector env.step   batch.run_batch (FTSMC)   ratio vector / batch")
-    for nt in (1, 2):
-        v, b = [], []
-        for _ in range(ROUNDS):
-            v.append(vector_env(nv, nt))
-            b.append(closed_batch(nv, nt))
-        v, b = statistics.median(v), statistics.median(b)
-        print(f"{nt:7d}   {v:15.2f}   {b:23.2f}   {v / b:20.2f}")
+    print("µs per hull-step (N = 16 for comparison: its MjData stay in cache in lock-step)")
+    print("    N  threads   vector env.step   batch.run_batch (FTSMC)   ratio vector / batch")
+    for n, steps in ((N, nv), (16, nv * N // 16)):
+        for nt in (1, 2):
+            v, b = [], []
+            for _ in range(ROUNDS):
+                v.append(vector_env(steps, nt, n))
+                b.append(closed_batch(steps, nt, n))
+            v, b = statistics.median(v), statistics.median(b)
+            print(f"{n:5d}  {nt:7d}   {v:15.2f}   {b:23.2f}   {v / b:20.2f}")
 
 
 if __name__ == "__main__":

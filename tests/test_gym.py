@@ -29,8 +29,9 @@ def _wrap(a):
     return np.where(w >= math.pi, w - 2 * math.pi, w)
 
 
-def test_check_env_passes():
-    env = VesselTrackingEnv("paper-4.2")
+@pytest.mark.parametrize("dhat", [False, True])
+def test_check_env_passes(dhat):
+    env = VesselTrackingEnv("paper-4.2", observe_d_hat=dhat)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the checker's note on the unbounded Box
         check_env(env, skip_render_check=True)
@@ -65,7 +66,7 @@ def test_make_vec_uses_the_batched_engine():
     assert isinstance(envs.unwrapped, VesselTrackingVectorEnv)
     obs, _ = envs.reset(seed=0)
     assert obs.shape == (2, 18)
-    for k in range(3):
+    for _ in range(3):
         *_, term, trunc, info = envs.step(np.zeros((2, 3)))
     assert trunc.all() and not term.any() and (info["step"] == 3).all()
     *_, term, trunc, info = envs.step(np.zeros((2, 3)))  # next-step autoreset
