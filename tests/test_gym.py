@@ -159,6 +159,33 @@ def test_vector_rows_equal_single_envs(nthread, dhat):
     assert n_done == 2 * n  # two episode ends per hull were crossed
 
 
+def test_vector_same_step_autoreset_equals_single_envs():
+    n, seed = 2, 9
+    kw = dict(scenario="calm", overrides={"duration": 0.005})  # 5 steps
+    venv = VesselTrackingVectorEnv(n, autoreset_mode="SameStep", **kw)
+    assert venv.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.SAME_STEP
+    singles = [VesselTrackingEnv(**kw) for _ in range(n)]
+    venv.reset(seed=seed)
+    for i, e in enumerate(singles):
+        e.reset(seed=seed + i)
+    acts = np.random.default_rng(3).uniform(-1, 1, size=(12, n, 3))
+    ends = 0
+    for a in acts:
+        obs, rew, term, trunc, info = venv.step(a)
+        for i, e in enumerate(singles):
+            o, r, te, tr, inf = e.step(a[i])
+            assert rew[i] == r and term[i] == te and trunc[i] == tr
+            if te or tr:
+                ends += 1
+                assert info["_final_obs"][i] and np.array_equal(info["final_obs"][i], o)
+                assert np.array_equal(info["final_info"]["eta"][i], inf["eta"])
+                o, inf = e.reset()
+            assert np.array_equal(obs[i], o) and np.array_equal(info["eta"][i], inf["eta"])
+    assert ends == 2 * n
+    with pytest.raises(ConfigError, match="autoreset_mode"):
+        VesselTrackingVectorEnv(1, autoreset_mode="Disabled")
+
+
 def test_seeding_determinism():
     env = VesselTrackingEnv("paper-4.2")
     acts = np.random.default_rng(1).uniform(-1, 1, size=(40, 3))

@@ -7,7 +7,8 @@ Row i is bit for bit the single env seeded s + i when ``reset(seed=s)`` (or seed
 ``seed[i]`` with a list), stepped with row i of the actions, with Gymnasium's next-step
 autoreset: the step after a hull's episode ended resets that hull (its action is ignored,
 reward 0, ``terminated = truncated = False``), its gust seed drawn from its own generator as
-the single env's unseeded ``reset()`` does. ``tests/test_gym.py`` checks this.
+the single env's unseeded ``reset()`` does (or same-step autoreset, ``autoreset_mode``).
+``tests/test_gym.py`` checks both.
 """
 
 from __future__ import annotations
@@ -45,6 +46,10 @@ class VesselTrackingVectorEnv(VectorEnv):
         nthread: numba threads for the compiled step (0: all numba sees). Default 1.
         max_episode_steps: truncate episodes after this many steps (default: the
             configuration's duration / control period); ``gymnasium.make_vec`` passes it.
+        autoreset_mode: ``AutoresetMode.NEXT_STEP`` (default, Gymnasium's) or ``SAME_STEP``
+            (an ended hull is reset within the step that ended it; its last observation and
+            info are in ``info["final_obs"]`` and ``info["final_info"]``, as
+            ``SyncVectorEnv`` gives them). Strings ``"NextStep"``/``"SameStep"`` work too.
     Rendering is not offered (``render_mode`` must be None).
     """
 
@@ -52,7 +57,9 @@ class VesselTrackingVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, scenario: str = "paper-4.2",
                  overrides: Mapping[str, Any] | None = None, *, nthread: int = 1,
-                 max_episode_steps: int | None = None, **kwargs: Any) -> None:
+                 max_episode_steps: int | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 **kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or \
                 not 1 <= num_envs <= 1_000_000:
             raise ConfigError("num_envs", "must be an integer in [1, 1000000]", num_envs)
@@ -75,6 +82,16 @@ class VesselTrackingVectorEnv(VectorEnv):
                                   max_episode_steps)
             limit = min(limit, int(max_episode_steps))
         self.max_steps = limit
+        modes = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            mode = None
+        if mode not in modes:
+            raise ConfigError("autoreset_mode", "must be one of "
+                              + ", ".join(repr(m.value) for m in modes), autoreset_mode)
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.num_envs = n = int(num_envs)
         self.nthread = int(nthread) or (numba.config.NUMBA_NUM_THREADS or 1)
         self.render_mode = None
@@ -181,12 +198,24 @@ class VesselTrackingVectorEnv(VectorEnv):
             term &= active
             trunc &= active
             rew[self._autoreset] = 0.0
-        self._autoreset = term | trunc
+        done = term | trunc
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            if not done.any():
+                return self._obs.copy(), rew, term, trunc, self._infos()
+            final_obs = np.where(done[:, None], self._obs, 0.0)
+            final_info = self._infos(done)
+            for i in np.flatnonzero(done):
+                self._reset_hull(int(i), None, None)
+            infos = self._infos()
+            infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+            infos["final_info"], infos["_final_info"] = final_info, done.copy()
+            return self._obs.copy(), rew, term, trunc, infos
+        self._autoreset = done
         return self._obs.copy(), rew, term, trunc, self._infos()
 
-    def _infos(self) -> dict[str, Any]:
+    def _infos(self, mask: np.ndarray | None = None) -> dict[str, Any]:
         out: dict[str, Any] = {}
-        m = self._mask
+        m = self._mask if mask is None else mask
         rows = self._info.copy()  # one copy; the entries are views of it
         for key, (a, w) in _core.INFO_SLICES.items():
             if key == "D_hat" and not self.settings.observe_d_hat:
