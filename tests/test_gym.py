@@ -299,9 +299,19 @@ def test_bad_vector_and_reset_arguments():
         env.reset(seed=0, options={"speed": 1})
     with pytest.raises(ConfigError, match="eta0"):
         env.reset(seed=0, options={"eta0": [1.0, 2.0]})
+    with pytest.raises(ConfigError, match="seed"):
+        env.reset(seed=-1)
+    with pytest.raises(ConfigError, match="seed"):
+        VesselTrackingVectorEnv(2).reset(seed=[1])
     env.reset(seed=0)
     with pytest.raises(ConfigError, match="action"):
         env.step(np.array([np.nan, 0.0, 0.0]))
+    # the refused step did not happen: the next one is step 1 from the reset state
+    ref = VesselTrackingEnv("calm")
+    ref.reset(seed=0)
+    a = np.array([0.2, 0.1, -0.3])
+    got, want = env.step(a), ref.step(a)
+    assert got[4]["step"] == 1 and np.array_equal(got[0], want[0])
 
 
 @pytest.mark.parametrize("scen", ["paper-4.1", "calm"])

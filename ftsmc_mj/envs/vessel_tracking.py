@@ -243,8 +243,10 @@ class VesselTrackingEnv(gym.Env):
         return self.plant.h
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:
+            seed = check_seed(seed)  # before Gymnasium's own check: a ConfigError naming it
         super().reset(seed=seed)
-        self._seed = check_seed(seed) if seed is not None else draw_seed(self.np_random)
+        self._seed = seed if seed is not None else draw_seed(self.np_random)
         reset_hull(self.plant, self.settings, self._RP, self._seed, options, self._env,
                    self._obs, self._info, self._zs)
         self._useed = np.uint64(self._seed)
