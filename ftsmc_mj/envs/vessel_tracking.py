@@ -313,7 +313,7 @@ class VesselTrackingEnv(gym.Env):
         r = self._renderer
         r.update_scene(self.plant.data, self._camera)
         sc = r.scene
-        if sc.ngeom < sc.maxgeom:  # the reference point y_d(t_k): a green disc
+        if sc.ngeom < sc.maxgeom:  # the reference point y_d now: a green disc
             yd = self._info[_core.I_YD:_core.I_YD + 3]
             mujoco.mjv_initGeom(sc.geoms[sc.ngeom], mujoco.mjtGeom.mjGEOM_CYLINDER,
                                 np.array([12.0, 12.0, 0.5]), np.array([yd[0], yd[1], -0.5]),
