@@ -257,6 +257,31 @@ def test_reward_and_observation_from_info():
         np.testing.assert_allclose(R @ obs[6:9], info["eta_dot"], rtol=0, atol=1e-15)
 
 
+def test_other_reference_kinds_reach_the_env():
+    """A straight line y_d = p0 + V t [cos χ, sin χ], ψ_d fixed (closed form)."""
+    env = VesselTrackingEnv("calm", overrides={
+        "reference.kind": "line", "reference.start_n": 10.0, "reference.start_e": -5.0,
+        "reference.course": 0.3, "reference.speed": 2.0})
+    env.reset(seed=0)
+    for _ in range(5):
+        obs, *_, info = env.step(np.zeros(3))
+    t = info["t"]
+    d = np.array([math.cos(0.3), math.sin(0.3)])
+    np.testing.assert_allclose(info["y_d"][:2], [10.0, -5.0] + 2.0 * t * d, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(info["y_d_dot"][:2], 2.0 * d, rtol=0, atol=1e-12)
+    assert info["y_d"][2] == 0.5 and np.all(info["y_d_ddot"] == 0.0)
+    np.testing.assert_allclose(obs[9:12], info["y_d"], rtol=0, atol=0)
+
+
+def test_leaving_the_physical_bounds_terminates():
+    """|n| > 1e7 m is the closed loop's STATUS_BOUND: the episode terminates with it."""
+    env = VesselTrackingEnv("calm")
+    env.reset(seed=0, options={"eta0": [1e7 - 1e-3, 0.0, 0.0], "eta_dot0": [5.0, 0.0, 0.0]})
+    *_, term, trunc, info = env.step(np.zeros(3))
+    assert term and not trunc and info["status"] == sim.STATUS_BOUND
+    assert info["eta"][0] > 1e7
+
+
 def test_max_error_terminates():
     env = VesselTrackingEnv("calm", max_error=1.5)
     env.reset(seed=0)

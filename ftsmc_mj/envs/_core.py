@@ -4,10 +4,10 @@ One hull-step (``hull_step``) is one control period h of the very plant ``sim.ru
 ``plant.plant_pre_step`` (τ into ``ctrl``, the wind of t_k held over the period, the plant's
 signals at t_k), ``native.step_function()`` called through its address (``call_step``):
 ``n_sub`` MuJoCo RK4 steps with the per-stage callback (damping, current, Coriolis terms),
-then ``sim.step_post`` (the gust for t_{k+1}, state checks). Only the controller is replaced
+then ``post_step`` (the gust for t_{k+1}, state checks). Only the controller is replaced
 by the agent's action. The single env calls ``hull_step`` once per ``env.step``; the vector
-env calls ``step_many``, a numba ``prange`` over N hulls (one MjData each, as
-``batch._many_impl``), so a row of the vector env is the same machine code on the same
+env calls ``step_many``, a numba ``prange`` over N hulls (one MjData each, as ``batch``'s
+``"threads"`` engine), so a row of the vector env is the same machine code on the same
 numbers as a single env: bit-identical.
 
 Layouts (float64, public through ``OBS_NAMES`` / ``INFO_SLICES``):
@@ -29,11 +29,13 @@ from llvmlite import ir
 from numba import carray, njit, prange, types
 from numba.extending import intrinsic
 
-from .. import hydro, sim
+from .. import hydro
 from ..controller import F_BETA, F_EPS, F_K, F_MINV, F_PHI, F_PQ, _switch
 from ..controller import F_D as F_DAMP
 from ..controller import sig as sig_pow
-from ..plant import plant_pre_step
+from ..plant import plant_post_step, plant_pre_step
+from ..reference import evaluate
+from ..rows import STATUS_BAD_CMD, STATUS_BOUND, STATUS_NONFINITE, STATUS_OK, STATUS_WARNING
 
 N_OBS = 18         # 21 with the observer's D̂ (``observe_d_hat``)
 OBS_NAMES = ("e", "e_dot", "nu", "y_d", "y_d_dot", "y_d_ddot", "D_hat")  # 3 each, in order
@@ -66,7 +68,7 @@ def step_address() -> int:
 def call_step(typingctx, addr, mptr, dptr, nsub):
     """``ftsmc_step(mptr, dptr, nsub)`` through its address (an int64 argument).
 
-    Why not the ctypes function as an argument, as ``sim._run_chunk`` takes it: numba
+    Why not the ctypes function as an argument, as the closed loop's ``_run_chunk`` takes it: numba
     unboxes a ctypes function argument in ~10 µs on every call from Python (measured here:
     12.3 against 2.3 µs for a call with 12 arrays), which is once per chunk there but would
     be once per ``env.step`` here. An address stays a plain integer, so the kernels cache."""
@@ -84,17 +86,30 @@ def call_step(typingctx, addr, mptr, dptr, nsub):
 @njit(cache=True, nogil=True)
 def reference(RP: np.ndarray, t: float, yd: np.ndarray, yd_dot: np.ndarray,
               yd_ddot: np.ndarray) -> None:
-    """y_d(t), ẏ_d(t), ÿ_d(t) (NED) of the packed reference ``RP``.
-
-    The one place the environments evaluate the reference: today the circle of eq. 34
-    (``sim.reference`` on ``cfg.reference.packed()``); switch here when references become
-    data (``ftsmc_mj.reference.evaluate``)."""
-    sim.reference(RP, t, yd, yd_dot, yd_ddot)
+    """y_d(t), ẏ_d(t), ÿ_d(t) (NED) of the packed reference ``RP`` (any ``reference.KINDS``;
+    the paper's circle of eq. 34 by default): the one place the environments evaluate it,
+    through ``reference.evaluate`` as the closed loop does."""
+    evaluate(RP, t, yd, yd_dot, yd_ddot)
 
 
 def packed_reference(cfg) -> np.ndarray:
     """The packed reference handed to ``reference`` (pair of this module's one wrapper)."""
     return np.ascontiguousarray(cfg.reference.packed(), dtype=np.float64)
+
+
+@njit(cache=True, nogil=True)
+def post_step(k, P, env, seed, qpos, qvel) -> int:
+    """After MuJoCo's step k: the gust for t_{k+1} (``env[0]``, ``plant.plant_post_step``),
+    then the closed loop's state checks (those of its ``step_post``, ``_loop_template.py``,
+    which lives in the generated loop module; bounds in ``sim.STATUS_TEXT``)."""
+    env[0] = plant_post_step(P, env[0], seed, k)
+    for i in range(3):
+        if not (math.isfinite(qpos[i]) and math.isfinite(qvel[i])):
+            return STATUS_NONFINITE
+    if (abs(qpos[0]) > 1e7 or abs(qpos[1]) > 1e7 or abs(qvel[0]) > 100.0
+            or abs(qvel[1]) > 100.0 or abs(qvel[2]) > 10.0):
+        return STATUS_BOUND
+    return STATUS_OK
 
 
 @njit(cache=True, nogil=True)
@@ -177,7 +192,7 @@ def hull_step(stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed,
 
     τ_cmd = clip(a, −1, 1) ⊙ scale (N, N, N·m), then the plant as in ``sim.run``: saturation
     by the motors when enabled, wind of t_k held, per-stage physics, gust update
-    (``env[0]``). Writes ``obs``/``info`` at t_{k+1}; returns a ``sim.STATUS_*`` (obs and
+    (``env[0]``). Writes ``obs``/``info`` at t_{k+1}; returns a ``rows.STATUS_*`` (obs and
     info are left at t_k for STATUS_BAD_CMD, STATUS_WARNING and STATUS_NONFINITE).
 
     With ``obs`` of 21 entries the TSM observer (``CP``, state ``zs``) is advanced with
@@ -185,21 +200,21 @@ def hull_step(stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed,
     for i in range(3):
         a = action[i]
         if not math.isfinite(a):
-            return sim.STATUS_BAD_CMD
+            return STATUS_BAD_CMD
         a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
         info[I_ACTION + i] = a
         info[I_TAU_CMD + i] = a * scale[i]
     info[I_GUST] = env[0]
     if plant_pre_step(P, env[0], qpos, qvel, ctrl, udata, info[I_TAU_CMD:I_TAU_CMD + 3],
                       info[I_ZERO:I_ZERO + 3], info[I_SIG:I_SIG + 18]) != 0:
-        return sim.STATUS_BAD_CMD
+        return STATUS_BAD_CMD
     use_obs = obs.shape[0] > N_OBS
     if use_obs:
         observer_advance(CP, zs, qpos, info[I_TAU_CMD:I_TAU_CMD + 3], h)
     if call_step(stepaddr, mptr, dptr, nsub) != 0:
-        return sim.STATUS_WARNING
-    st = sim.step_post(k, P, env, seed, qpos, qvel)
-    if st != sim.STATUS_NONFINITE:
+        return STATUS_WARNING
+    st = post_step(k, P, env, seed, qpos, qvel)
+    if st != STATUS_NONFINITE:
         observe(qpos, qvel, RP, (k + 1) * h, cost, obs, info)
         if use_obs:
             observer_output(CP, zs, qpos, qvel, info[I_DHAT:I_DHAT + 3])

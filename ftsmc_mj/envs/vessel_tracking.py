@@ -30,9 +30,9 @@ import gymnasium as gym
 import numpy as np
 
 from .. import sim
-from ..config import Config, apply_overrides
+from ..config import Config, apply_overrides, controller_model
 from ..config import scenario as make_scenario
-from ..controller import FTSMC
+from ..controller import FTSMC, FTSMCGains
 from ..plant import Plant
 from ..validation import ConfigError, check_bool, check_finite_array, check_int
 from . import _core
@@ -106,9 +106,11 @@ class EnvSettings:
         self.max_error = max_error
         self.observe_d_hat = check_bool("observe_d_hat", observe_d_hat)
         self.n_obs = _core.N_OBS + (3 if self.observe_d_hat else 0)
-        # the TSM observer's gains and model: the FTSMC's of the configuration (cfg.ftsmc,
-        # cfg.vessel), as sim.run would build it
-        self.CP = FTSMC(cfg.ftsmc, cfg.vessel).P.copy()
+        # the TSM observer's gains and model: the FTSMC's as sim.run builds it (the
+        # configuration's gains when its controller is the FTSMC, else eq. 37; the
+        # controller's model, config.controller_model, with any model error)
+        gains = cfg.gains if isinstance(cfg.gains, FTSMCGains) else FTSMCGains()
+        self.CP = FTSMC(gains, controller_model(cfg)).P.copy()
         if render_mode not in (None, "rgb_array"):
             raise ConfigError("render_mode", "must be None or 'rgb_array'", render_mode)
         self.render_mode = render_mode
