@@ -33,7 +33,7 @@ from .. import hydro
 from ..controller import F_BETA, F_EPS, F_K, F_MINV, F_PHI, F_PQ, _switch
 from ..controller import F_D as F_DAMP
 from ..controller import sig as sig_pow
-from ..plant import plant_post_step, plant_pre_step
+from ..plant import plant_post_step, plant_pre_step_io
 from ..reference import evaluate
 from ..rows import STATUS_BAD_CMD, STATUS_BOUND, STATUS_NONFINITE, STATUS_OK, STATUS_WARNING
 
@@ -186,8 +186,8 @@ def observe(qpos, qvel, RP, t, cost, obs, info) -> None:
 
 
 @njit(cache=True, nogil=True)
-def hull_step(stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed, k, RP, h,
-              action, scale, cost, obs, info, CP, zs) -> int:
+def hull_step(stepaddr, mptr, dptr, nsub, qpos, qvel, act, ctrl, udata, xfrc, P, env, seed, k,
+              RP, h, action, scale, cost, obs, info, CP, zs) -> int:
     """Control period k of one hull under the action a (body frame, [−1, 1]³).
 
     τ_cmd = clip(a, −1, 1) ⊙ scale (N, N, N·m), then the plant as in ``sim.run``: saturation
@@ -205,8 +205,9 @@ def hull_step(stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P, env, seed,
         info[I_ACTION + i] = a
         info[I_TAU_CMD + i] = a * scale[i]
     info[I_GUST] = env[0]
-    if plant_pre_step(P, env[0], qpos, qvel, ctrl, udata, info[I_TAU_CMD:I_TAU_CMD + 3],
-                      info[I_ZERO:I_ZERO + 3], info[I_SIG:I_SIG + 18]) != 0:
+    if plant_pre_step_io(P, env[0], qpos, qvel, act, ctrl, udata, xfrc,
+                         info[I_TAU_CMD:I_TAU_CMD + 3], info[I_ZERO:I_ZERO + 3],
+                         info[I_SIG:I_SIG + 18], info[0:0]) != 0:
         return STATUS_BAD_CMD
     use_obs = obs.shape[0] > N_OBS
     if use_obs:
@@ -244,7 +245,10 @@ def _hull_at(i, stepaddr, mptr, dptr, nsub, adr, sz, P, env, seeds, k, RP, h, ac
     qvel = carray(_f64_ptr(adr[i, 1]), (sz[1],))
     ctrl = carray(_f64_ptr(adr[i, 2]), (sz[2],))
     udata = carray(_f64_ptr(adr[i, 3]), (sz[3],))
-    return hull_step(stepaddr, mptr[i], dptr[i], nsub, qpos, qvel, ctrl, udata, P[i], env[i],
+    act = carray(_f64_ptr(adr[i, 4]), (sz[4],))
+    xfrc = carray(_f64_ptr(adr[i, 5]), (sz[5] // 6, 6))
+    return hull_step(stepaddr, mptr[i], dptr[i], nsub, qpos, qvel, act, ctrl, udata, xfrc,
+                     P[i], env[i],
                      seeds[i], k[i], RP[i], h[i], actions[i], scale[i], cost[i], obs[i],
                      info[i], CP[i], zs[i])
 

@@ -104,7 +104,7 @@ class VesselTrackingVectorEnv(VectorEnv):
         pls = self.plants
         self._mptr = np.array([p.model._address for p in pls], dtype=np.int64)
         self._dptr = np.array([p.data._address for p in pls], dtype=np.int64)
-        fields = ("qpos", "qvel", "ctrl", "userdata")
+        fields = ("qpos", "qvel", "ctrl", "userdata", "act", "xfrc_applied")
         self._adr = np.array([[getattr(p.data, f).ctypes.data for f in fields] for p in pls],
                              dtype=np.int64)
         self._sz = np.array([getattr(pls[0].data, f).size for f in fields], dtype=np.int64)

@@ -123,7 +123,8 @@ class EnvSettings:
     def make_plant(self) -> Plant:
         c = self.cfg
         return Plant(vessel=c.vessel, wind=c.wind, current=c.current, saturation=c.saturation,
-                     plant=c.plant, control_period=c.control_period, seed=c.seed)
+                     plant=c.plant, control_period=c.control_period, seed=c.seed,
+                     actuators=c.actuators, env_input=c.plant.env_input)
 
 
 def observation_space(n: int = _core.N_OBS) -> gym.spaces.Box:
@@ -237,7 +238,7 @@ class VesselTrackingEnv(gym.Env):
         self._camera = None
         d = self.plant.data
         self._args = (self.plant.model._address, d._address, self.plant.n_sub, d.qpos, d.qvel,
-                      d.ctrl, d.userdata, self.plant.P)
+                      d.act, d.ctrl, d.userdata, d.xfrc_applied, self.plant.P)
 
     @property
     def h(self) -> float:
@@ -265,8 +266,9 @@ class VesselTrackingEnv(gym.Env):
         if a.shape != (3,):
             raise ConfigError("action", "must be 3 finite numbers (clipped to [-1, 1])",
                               a.shape)
-        mptr, dptr, nsub, qpos, qvel, ctrl, udata, P = self._args
-        st = _core.hull_step(self._stepaddr, mptr, dptr, nsub, qpos, qvel, ctrl, udata, P,
+        mptr, dptr, nsub, qpos, qvel, act, ctrl, udata, xfrc, P = self._args
+        st = _core.hull_step(self._stepaddr, mptr, dptr, nsub, qpos, qvel, act, ctrl, udata,
+                             xfrc, P,
                              self._env, self._useed, self._k, self._RP, self._h,
                              a, self.settings.scale, self.settings.cost, self._obs, self._info,
                              self.settings.CP, self._zs)
