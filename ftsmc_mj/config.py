@@ -14,6 +14,7 @@ import functools
 import math
 import tomllib
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
@@ -211,16 +212,56 @@ def _calm() -> Config:
                   saturation=SaturationParams(enabled=False))
 
 
-SCENARIOS = {"paper-4.1": _paper_41, "paper-4.2": _paper_42, "calm": _calm}
+def _variant(base: Callable[[], Config], name: str, **overrides: Any) -> Callable[[], Config]:
+    """A scenario made from another by dotted overrides (data, not code)."""
+    def make() -> Config:
+        return apply_overrides(base(), {"scenario": name, **overrides})
+    return make
+
+
+#: station keeping: hold the origin, heading 0 (a line reference at speed 0)
+_HOLD = {"reference.kind": "line", "reference.speed": 0.0, "reference.start_n": 0.0,
+         "reference.start_e": 0.0, "reference.heading": 0.0}
+
+SCENARIOS: dict[str, Callable[[], Config]] = {
+    "paper-4.1": _paper_41,
+    "paper-4.2": _paper_42,
+    "calm": _calm,
+    # fair-comparison scenarios (the league table)
+    "strong-wind": _variant(_paper_42, "strong-wind", **{"wind.speed": 25.0}),
+    "mismatch": _variant(_paper_42, "mismatch", **{"model.mass_scale": 1.2,
+                                                    "model.damping_scale": 0.5}),
+    # real actuators and sensors
+    "paper-4.2-thrusters": _variant(_paper_42, "paper-4.2-thrusters",
+                                    **{"actuators.kind": "thrusters"}),
+    "paper-4.2-sensors": _variant(_paper_42, "paper-4.2-sensors",
+                                  **{"sensors.enabled": True}),
+    "paper-4.2-real": _variant(_paper_42, "paper-4.2-real", **{"actuators.kind": "thrusters",
+                                                               "sensors.enabled": True}),
+    "supply-dp": _variant(_paper_42, "supply-dp", **{
+        "vessel.name": "supply", "actuators.kind": "thrusters", "actuators.layout": "supply",
+        "saturation.enabled": False, "eta0": [-5.0, 5.0, 0.2], **_HOLD}),
+}
 SCENARIO_HELP = {
     "paper-4.1": "case 4.1: no input saturation, wind with gusts and current (10 s)",
     "paper-4.2": "case 4.2: asymmetric saturation of eq. 38, wind with gusts and current (60 s)",
     "calm": "no wind, no current, no saturation (10 s)",
+    "strong-wind": "paper-4.2 in a 25 m/s wind (60 s)",
+    "mismatch": "paper-4.2, the controller's M 20 % heavy and D half the plant's (60 s)",
+    "paper-4.2-thrusters": "paper-4.2 through the tanker's thrusters: lag, asymmetric thrust, "
+                           "allocation (60 s)",
+    "paper-4.2-sensors": "paper-4.2 with GNSS, gyrocompass and velocity sensors: noise and "
+                         "sample-and-hold (60 s)",
+    "paper-4.2-real": "paper-4.2 with thrusters and sensors (60 s)",
+    "supply-dp": "Fossen's supply vessel holding position through its 6 thrusters in wind "
+                 "and current (60 s)",
 }
+assert set(SCENARIO_HELP) == set(SCENARIOS)
 
 
 def scenario(name: str, **overrides: Any) -> Config:
-    """The named scenario (``paper-4.1``, ``paper-4.2``, ``calm``) with dotted overrides."""
+    """The named scenario (``SCENARIOS``: ``paper-4.1``, ``paper-4.2``, ``calm``, …) with
+    dotted overrides."""
     check_choice("scenario", name, tuple(SCENARIOS))
     cfg = SCENARIOS[name]()
     return apply_overrides(cfg, overrides) if overrides else cfg
