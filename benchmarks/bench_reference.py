@@ -1,4 +1,5 @@
-"""Cost of one reference evaluation per kind, side by side with the paper's ``sim.reference``.
+"""Cost of one reference evaluation per kind, side by side with the paper's original
+``sim.reference`` (a verbatim copy kept in ``tests/test_reference.py``).
 
 Each kind runs ``reference.evaluate`` N times in a compiled loop (as the control loop calls
 it, once per step), medians over repeats in ns per call, and the ratio to the original
@@ -9,13 +10,18 @@ the cost grows as log n). Run: ``python benchmarks/bench_reference.py``.
 from __future__ import annotations
 
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from numba import njit
 
-from ftsmc_mj import sim
-from ftsmc_mj.reference import ReferenceParams, evaluate
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
+from test_reference import original_sim_reference  # noqa: E402  (the old sim.reference)
+
+from ftsmc_mj.reference import ReferenceParams, evaluate  # noqa: E402
 
 N = 1_000_000
 REPS = 7
@@ -36,7 +42,7 @@ def loop_old(R, n, h):
     yd, y1, y2 = np.empty(3), np.empty(3), np.empty(3)
     acc = 0.0
     for k in range(n):
-        sim.reference(R, k * h, yd, y1, y2)
+        original_sim_reference(R, k * h, yd, y1, y2)
         acc += yd[0] + y1[1] + y2[2]
     return acc
 
