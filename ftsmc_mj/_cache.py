@@ -92,3 +92,22 @@ def _prune(current: Path, keep: int = 8, min_age_s: float = 86400.0) -> None:
                 shutil.rmtree(p, ignore_errors=True)
     except OSError:
         pass
+
+
+def kernels_cached() -> bool:
+    """Whether this source version's simulation kernels are compiled already (numba's index
+    files of ``sim`` exist in the cache): if not, the first run compiles them (~30-60 s)."""
+    d = cache_dir() / f"numba-{sources_hash()}" / "sim"
+    try:
+        return any(d.glob("*_run_chunk*.nbi"))
+    except OSError:
+        return False
+
+
+def version() -> str:
+    """The installed ftsmc-mj version (``0.1.0+src`` in a checkout without install)."""
+    from importlib import metadata
+    try:
+        return metadata.version("ftsmc-mj")
+    except metadata.PackageNotFoundError:
+        return "0.1.0+src"

@@ -1,26 +1,38 @@
-"""Command line: ``python -m ftsmc_mj {run,compare,reproduce,sweep,scenarios}`` (also
-``ftsmc_mj``).
+"""Command line: python -m ftsmc_mj {run,compare,reproduce,sweep,scenarios} (also ftsmc_mj).
 
-Metrics (``metrics.json``, the summary line): settling time = first t after which the
+Metrics (metrics.json, the summary line): settling time = first t after which the
 tracking error stays within 0.01 m, 0.01 m, 0.001 rad; "after the transient" = the second
 half of the run.
 
-Exit codes: 0 success; 2 bad input (nothing run, nothing written); 3 the run went numerically
-wrong (files hold the part simulated); 130 interrupted (files hold the part simulated).
+Output folders are published whole: files are written into a staging folder beside the
+output folder, which is then swapped in (readers see the old run or the new one, never a
+mix).
+
+Exit codes: 0 success; 2 bad input or a refused resource (nothing run, nothing written);
+3 the run went numerically wrong (files hold the part simulated); 130 interrupted (files
+hold the part simulated; Ctrl-C while files are written finishes writing them first).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import re
 import signal
+import stat
 import sys
 import time
+import tomllib
 from pathlib import Path
 from typing import Any
 
 from . import config as cfgmod
-from .validation import ConfigError
+from ._cache import version
+from .validation import ConfigError, check_choice
+
+#: a configuration file is a few kB; anything beyond this is refused unread
+CONFIG_MAX_BYTES = 1 << 20
 
 #: units of the scalar configuration fields, shown by ``--help``
 UNITS = {
@@ -70,14 +82,21 @@ def _onoff(p: argparse.ArgumentParser, name: str, what: str) -> None:
                    default=None, help=f"{what} on/off (default: the scenario's)")
 
 
+def _controller_help() -> str:
+    from . import registry
+    names = registry.names()
+    return ("a registered controller (" + ", ".join(f"{n}: {registry.describe(n)}"
+                                                    for n in names)
+            + ") or package.module:Class (default: ftsmc)")
+
+
 def _common(p: argparse.ArgumentParser, with_controller: bool = True) -> None:
     p.add_argument("--scenario", default=None,
                    help=f"scenario preset: {', '.join(cfgmod.SCENARIOS)} (default: paper-4.2)")
     if with_controller:
-        p.add_argument("--controller", default=None,
-                       help="ftsmc (the paper's) or dobsmc (the baseline) (default: ftsmc)")
+        p.add_argument("--controller", default=None, help=_controller_help())
     p.add_argument("--config", type=Path, default=None,
-                   help="a config.toml to start from (e.g. a previous run's)")
+                   help="a config.toml to start from (e.g. a previous run's; at most 1 MB)")
     p.add_argument("--duration", type=float, default=None,
                    help="simulated time, s (default: the scenario's)")
     p.add_argument("--control-period", type=float, default=None,
@@ -88,23 +107,31 @@ def _common(p: argparse.ArgumentParser, with_controller: bool = True) -> None:
     p.add_argument("--record-every", type=int, default=None,
                    help="keep every n-th control step in the results (default: 0 = auto: "
                         "every step up to 500 000 rows, decimated beyond; metrics use every "
-                        "step)")
+                        "step). Rows beyond 32 MB are streamed to disk, not held in memory")
     _onoff(p, "wind", "wind")
     _onoff(p, "gusts", "gusts")
     _onoff(p, "current", "current")
     _onoff(p, "saturation", "input saturation (eq. 38)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="override any configuration field (TOML value), e.g. wind.speed=20")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default: runs/NAME)")
+                   help="override any configuration field (TOML value), e.g. wind.speed=20; "
+                        "a field also given by its own flag must agree with it")
+    p.add_argument("--out", default=None,
+                   help="output folder, replaced as a whole (default: runs/NAME)")
     p.add_argument("--no-rrd", action="store_true", help="do not write run.rrd")
-    p.add_argument("--no-figures", action="store_true", help="do not write figures/*.png")
+    p.add_argument("--no-figures", action="store_true", help="do not write figures/")
+    p.add_argument("--figure-format", default="png", choices=FIGURE_FORMATS,
+                   help="figure file format (default: png, 110 dpi)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+
+
+FIGURE_FORMATS = ("png", "svg", "pdf")
 
 
 def parser() -> argparse.ArgumentParser:
     epilog = _fields_help()
     fmt = argparse.RawDescriptionHelpFormatter
     ap = argparse.ArgumentParser(prog="ftsmc_mj", description=__doc__, formatter_class=fmt)
+    ap.add_argument("--version", action="version", version=f"ftsmc_mj {version()}")
     sub = ap.add_subparsers(dest="cmd", required=True)
     run = sub.add_parser("run", help="run one scenario with one controller", epilog=epilog,
                          formatter_class=fmt)
@@ -114,7 +141,7 @@ def parser() -> argparse.ArgumentParser:
     _common(cmp_, with_controller=False)
     rep = sub.add_parser("reproduce", help="both paper cases, the comparison, every figure "
                          "and the reproduction table", formatter_class=fmt)
-    rep.add_argument("--out", type=Path, default=Path("runs/paper"), help="output folder")
+    rep.add_argument("--out", default="runs/paper", help="output folder (runs/paper)")
     rep.add_argument("--docs", type=Path, default=None,
                      help="also refresh DOCS/reproduction.md and DOCS/figures "
                           "(default: the checkout's docs/ if present)")
@@ -133,7 +160,9 @@ def parser() -> argparse.ArgumentParser:
     sw.add_argument("--sample-seed", type=int, default=0, help="seed of the draws (0)")
     sw.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                     help="a field fixed for every run, e.g. duration=30")
-    sw.add_argument("--out", type=Path, default=Path("runs/sweep"), help="output folder")
+    sw.add_argument("--out", default="runs/sweep",
+                    help="output folder (runs/sweep): rows/ (one JSON per finished run, "
+                         "for resuming), table.parquet, plots/")
     sw.add_argument("--workers", type=int, default=None,
                     help="worker processes (default 1: one process whose batches use every "
                          "core; measured fastest, benchmarks/bench_sweep.py)")
@@ -152,62 +181,114 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+def load_config_file(path: Path | str) -> cfgmod.Config:
+    """A configuration file, read safely: a regular file of at most ``CONFIG_MAX_BYTES``,
+    UTF-8 TOML, nesting that Python can parse, ``scenario`` a known scenario's name; every
+    refusal a ConfigError (exit 2). A missing field takes the named scenario's value
+    (``config.load_toml``'s rule)."""
+    path = Path(path)
+    try:
+        st = path.stat()
+        if not stat.S_ISREG(st.st_mode):
+            raise ConfigError("--config", f"{path} is not a regular file")
+        with open(path, "rb") as fh:
+            raw = fh.read(CONFIG_MAX_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError("config", f"cannot read {path}: {exc.strerror or exc}") from None
+    if len(raw) > CONFIG_MAX_BYTES:
+        raise ConfigError("--config", f"{path} is larger than {CONFIG_MAX_BYTES >> 20} MB (a "
+                          "configuration is a few kB)")
+    try:
+        text = raw.decode("utf-8")
+        if "\x00" in text:
+            raise UnicodeDecodeError("utf-8", raw, 0, 1, "NUL byte")
+    except UnicodeDecodeError:
+        raise ConfigError("--config", f"{path} is not a UTF-8 text file (binary?)") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("config", f"{path} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError("config", f"{path} nests arrays or tables too deeply") from None
+    base = data.get("scenario", "paper-4.2")
+    if not isinstance(base, str):
+        raise ConfigError("scenario", "must be a string naming a scenario",
+                          type(base).__name__)
+    check_choice("scenario", base, tuple(cfgmod.SCENARIOS))
+    try:
+        return cfgmod.merge(cfgmod.scenario(base), data)
+    except RecursionError:
+        raise ConfigError("config", f"{path} nests arrays or tables too deeply") from None
+
+
+FLAG_FIELDS = (("controller", "controller", "--controller"),
+               ("duration", "duration", "--duration"),
+               ("control_period", "control_period", "--control-period"),
+               ("seed", "seed", "--seed"), ("plant_model", "plant.model", "--plant-model"),
+               ("record_every", "record_every", "--record-every"),
+               ("wind", "wind.enabled", "--wind/--no-wind"),
+               ("gusts", "wind.gusts", "--gusts/--no-gusts"),
+               ("current", "current.enabled", "--current/--no-current"),
+               ("saturation", "saturation.enabled", "--saturation/--no-saturation"))
+
+
 def resolve_config(ns: argparse.Namespace, controller: str | None = None) -> cfgmod.Config:
-    """The configuration the flags describe; ConfigError names the bad field."""
+    """The configuration the flags describe; ConfigError names the bad field.
+
+    A field set both by its own flag and by ``--set`` to different values is an error naming
+    both; the controller name is passed to the configuration unchanged."""
     if ns.config is not None:
         if ns.scenario is not None:
             raise ConfigError("--scenario", "give either --scenario or --config, not both")
-        cfg = cfgmod.load_toml(ns.config)
+        cfg = load_config_file(ns.config)
     else:
         cfg = cfgmod.scenario(ns.scenario or "paper-4.2")
+    sets = cfgmod.parse_sets(ns.sets)
     ov: dict[str, Any] = {}
-    ctl = controller or getattr(ns, "controller", None)
-    if ctl is not None:
-        ov["controller"] = ctl
-    for flag, key in (("duration", "duration"), ("control_period", "control_period"),
-                      ("seed", "seed"), ("plant_model", "plant.model"),
-                      ("record_every", "record_every"), ("wind", "wind.enabled"),
-                      ("gusts", "wind.gusts"), ("current", "current.enabled"),
-                      ("saturation", "saturation.enabled")):
-        v = getattr(ns, flag, None)
-        if v is not None:
-            ov[key] = v
-    for item in ns.sets:
-        if "=" not in item:
-            raise ConfigError("--set", "expects KEY=VALUE", item)
-        k, v = item.split("=", 1)
-        ov[k.strip()] = cfgmod.parse_value(v.strip())
-    return cfgmod.apply_overrides(cfg, ov) if ov else cfg
+    for attr, key, flag in FLAG_FIELDS:
+        v = controller if attr == "controller" and controller is not None \
+            else getattr(ns, attr, None)
+        if v is None:
+            continue
+        if key in sets and sets[key] != v:
+            raise ConfigError(f"--set {key}={sets[key]!r}",
+                              f"conflicts with {flag} {v!r}: give the field once", v)
+        ov[key] = v
+    ov.update(sets)
+    cfg = cfgmod.apply_overrides(cfg, ov) if ov else cfg
+    check_choice("scenario", cfg.scenario, tuple(cfgmod.SCENARIOS))
+    return cfg
+
+
+def safe_name(text: str) -> str:
+    """A folder name from a scenario/controller name: no separators, no leading dot."""
+    name = re.sub(r"[^A-Za-z0-9._-]+", "_", text).lstrip(".")
+    return name or "run"
 
 
 class Progress:
-    """A one-line progress bar on stderr, shown once a run has taken more than a second."""
+    """The run's progress bar (tqdm, on stderr), shown once a run has taken a second; in a
+    log file (not a terminal) a line about every 5 s."""
 
     def __init__(self, total_s: float, h: float, quiet: bool, label: str = "") -> None:
-        self.total_s, self.h, self.quiet, self.label = total_s, h, quiet, label
-        self.t0 = time.perf_counter()
-        self.shown = False
+        self.h = h
+        self.bar = None
+        if not quiet:
+            from tqdm import tqdm
+            tty = sys.stderr.isatty()
+            self.bar = tqdm(total=round(total_s, 9), desc=label or "simulating", unit=" s",
+                            file=sys.stderr, delay=1.0, mininterval=0.2 if tty else 5.0,
+                            dynamic_ncols=True,
+                            bar_format="{desc}: {percentage:3.0f}%|{bar}| t {n:.1f}/{total:.1f}"
+                                       " s simulated | wall {elapsed} | {rate_fmt}")
 
     def __call__(self, k: int, n: int) -> None:
-        wall = time.perf_counter() - self.t0
-        if self.quiet or wall < 1.0:
-            return
-        tty = sys.stderr.isatty()
-        if not tty and wall - getattr(self, "_last", -10.0) < 5.0 and k < n:
-            return  # in a log file: a line every 5 s, not one per chunk
-        self._last = wall
-        self.shown = True
-        sim_t = k * self.h
-        frac = k / max(n, 1)
-        bar = "#" * int(30 * frac)
-        line = (f"{self.label}[{bar:<30}] t {sim_t:8.1f}/{self.total_s:.1f} s | "
-                f"wall {wall:6.1f} s | {sim_t / max(wall, 1e-9):6.1f}× ")
-        sys.stderr.write(("\r" + line) if tty else (line + "\n"))
-        sys.stderr.flush()
+        if self.bar is not None:
+            self.bar.update(k * self.h - self.bar.n)
 
     def close(self) -> None:
-        if self.shown and sys.stderr.isatty():
-            sys.stderr.write("\n")
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _sigterm_as_interrupt() -> None:
@@ -219,72 +300,180 @@ def _sigterm_as_interrupt() -> None:
         pass
 
 
-def _simulate(cfg: cfgmod.Config, quiet: bool, label: str = ""):
+def warm_up(cfg: cfgmod.Config, quiet: bool) -> float:
+    """Load (or, the first time, compile) the simulation kernels with a one-step run, so that
+    a run's wall time is the simulation's alone. Says so when it compiles; its wall time."""
+    from . import _cache, sim
+    if not quiet and not _cache.kernels_cached():
+        print("compiling the simulation kernels (once per installed version; ~30-60 s) …",
+              file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    sim.run(cfgmod.apply_overrides(cfg, {"duration": cfg.control_period}))
+    return time.perf_counter() - t0
+
+
+def _simulate(cfg: cfgmod.Config, quiet: bool, label: str = "", stream_dir: Path | None = None):
     from . import sim
     prog = Progress(cfg.duration, cfg.control_period, quiet, label)
     try:
+        if stream_dir is not None:
+            from . import output
+            stream_dir.mkdir(parents=True, exist_ok=True)
+            return output.run_streamed(cfg, stream_dir, progress=prog)
         return sim.run(cfg, progress=prog)
     finally:
         prog.close()
 
 
-def _summary(res, out: Path) -> str:
-    from .metrics import compute
-    m = compute(res)
-    err = m.get("max_error_after_transient", [float("nan")] * 3)
-    st = m.get("settling_time", [float("nan")] * 3)
+def _fmt3(v, spec: str) -> str:
+    if not isinstance(v, list):
+        return "n/a"
+    return ", ".join("n/a" if x is None or (isinstance(x, float) and math.isnan(x))
+                     else spec.format(x) for x in v)
+
+
+def _summary(m: dict, res, out: Path) -> str:
+    err = m.get("max_error_after_transient")
+    late = "" if m.get("steps_after_transient", 1) else " (no step after the transient)"
     return (f"{res.config.scenario} / {res.controller}: {m['t_end']:.6g} s simulated in "
-            f"{res.wall_time:.2f} s; settling to 0.01 m, 0.01 m, 0.001 rad (n, e, ψ) = "
-            + ", ".join(f"{x:.3g}" for x in st) + " s; max error after transient = "
-            + ", ".join(f"{x:.2e}" for x in err) + f"; files in {out}")
+            f"{res.wall_time:.2f} s ({m['t_end'] / max(res.wall_time, 1e-9):.0f}× real time); "
+            "settling to 0.01 m, 0.01 m, 0.001 rad (n, e, ψ) = "
+            + _fmt3(m.get("settling_time"), "{:.3g}") + " s; max error after transient = "
+            + _fmt3(err, "{:.2e}") + late + f"; files in {out}")
+
+
+def _default_out(*parts: str) -> Path:
+    return Path("runs") / safe_name("-".join(parts))
+
+
+def _write_published(stage: Path, out: Path, write) -> bool:
+    """Run ``write()`` (files into ``stage``) and publish ``stage`` as ``out``, Ctrl-C held
+    until both are done; True if Ctrl-C came meanwhile (the files are complete anyway)."""
+    from . import output
+    try:
+        with output.held_signals():
+            write()
+            output.publish_stage(stage, out)
+    except KeyboardInterrupt:
+        return True
+    return False
 
 
 def cmd_run(ns) -> int:
+    import shutil
+
     from . import output
     cfg = resolve_config(ns)
-    out = output.prepare_out(ns.out or Path("runs") / f"{cfg.scenario}-{cfg.controller}")
-    res = _simulate(cfg, ns.quiet)
-    output.write_run(out, res, rrd=not ns.no_rrd, figs=not ns.no_figures)
-    return _finish(res, out, ns.quiet)
+    out = output.prepare_out(ns.out if ns.out is not None else
+                             _default_out(cfg.scenario, cfg.controller))
+    stage = output.new_stage(out)
+    try:
+        stream = output.plan_storage([cfg], stage)
+        log = output.capture_mujoco_warnings()
+        n0 = len(log)
+        warm_up(cfg, ns.quiet)
+        del log[n0:]
+        res = _simulate(cfg, ns.quiet, stream_dir=stage if stream else None)
+        notes: list[str] = []
+
+        def write() -> None:
+            notes.extend(output.write_run(stage, res, rrd=not ns.no_rrd,
+                                          figs=not ns.no_figures, fmt=ns.figure_format,
+                                          log=log[n0:]))
+            output.drop_raw(res)
+        late = _write_published(stage, out, write)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    for n in notes:
+        if not ns.quiet:
+            print(n, file=sys.stderr)
+    code = _finish(res, out, ns.quiet)
+    if late and code == 0:
+        print(f"error: interrupted while writing; the completed run's files are in {out}",
+              file=sys.stderr)
+        return 130
+    return code
 
 
 def _finish(res, out: Path, quiet: bool) -> int:
-    if res.status == 0:
+    from . import output, sim
+    m = output.read_metrics(out)  # the run's arrays may be gone (streamed to disk)
+    if res.status == sim.STATUS_OK:
         if not quiet:
-            print(_summary(res, out))
+            print(_summary(m, res, out))
         return 0
-    kind = "interrupted" if res.status == -1 else "failed"
+    interrupted = res.status == sim.STATUS_INTERRUPTED
+    kind = "interrupted" if interrupted else "failed"
+    t_end = m["t_end"]
     print(f"error: run {kind}: {res.message}; wrote complete files for the "
-          f"{len(res.t) and res.t[-1]:.6g} s simulated (of {res.config.duration:g} s) to {out}",
+          f"{t_end:.6g} s simulated (of {res.config.duration:g} s) to {out}",
           file=sys.stderr)
-    return 130 if res.status == -1 else 3
+    return 130 if interrupted else 3
+
+
+COMPARED = ("ftsmc", "dobsmc")
 
 
 def cmd_compare(ns) -> int:
-    from . import figures, output
+    import shutil
+
+    from . import figures, output, sim
     from .metrics import compute
-    cfgs = {c: resolve_config(ns, controller=c) for c in ("ftsmc", "dobsmc")}
+    cfgs = {c: resolve_config(ns, controller=c) for c in COMPARED}
     name = cfgs["ftsmc"].scenario
-    out = output.prepare_out(ns.out or Path("runs") / f"compare-{name}")
-    results = {}
+    out = output.prepare_out(ns.out if ns.out is not None else _default_out("compare", name))
+    stage = output.new_stage(out)
+    results: dict = {}
     code = 0
-    for c, cfg in cfgs.items():
-        res = _simulate(cfg, ns.quiet, label=f"{c:7s}")
-        results[c] = res
-        output.write_run(out / c, res, rrd=not ns.no_rrd, figs=not ns.no_figures)
-        if res.status == -1:
-            return _finish(res, out / c, ns.quiet)
-        if res.status != 0:
-            print(f"error: {c} stopped early: {res.message}", file=sys.stderr)
-            code = 3
-    if not ns.no_figures:
-        with output.staged(out) as (stage, _):
-            figures.case42_figures(results, stage / "figures")
-    table = metrics_table({c: compute(r) for c, r in results.items()})
-    (out / "metrics.md").write_text(table)
+    stopped = None
+    table = ""
+    try:
+        stream = output.plan_storage(list(cfgs.values()), stage)
+        log = output.capture_mujoco_warnings()
+        n0 = len(log)
+        warm_up(cfgs["ftsmc"], ns.quiet)
+        del log[n0:]
+        for c, cfg in cfgs.items():
+            res = _simulate(cfg, ns.quiet, label=c, stream_dir=stage / c if stream else None)
+            results[c] = res
+            if res.status == sim.STATUS_INTERRUPTED:
+                stopped = c
+                break
+            if res.status != sim.STATUS_OK:
+                print(f"error: {c} stopped early: {res.message}", file=sys.stderr)
+                code = 3
+
+        def write() -> None:
+            nonlocal table
+            for c, res in results.items():
+                output.write_run(stage / c, res, rrd=not ns.no_rrd, figs=not ns.no_figures,
+                                 fmt=ns.figure_format, log=log[n0:])
+            if not ns.no_figures and len(results) == len(COMPARED) and \
+                    all(len(r.t) > 1 for r in results.values()):
+                figures.case42_figures(results, stage / "figures", fmt=ns.figure_format)
+            table = metrics_table({c: compute(r) for c, r in results.items()})
+            (stage / "metrics.md").write_text(table)
+            for r in results.values():
+                output.drop_raw(r)
+        late = _write_published(stage, out, write)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    if stopped is not None:
+        return _finish(results[stopped], out / stopped, ns.quiet)
     if not ns.quiet:
         print(table)
+        print(f"wrote {out}: " + ", ".join(f"{c}/" for c in results)
+              + (", figures/" if (out / "figures").is_dir() else "") + ", metrics.md")
+    if late:
+        print(f"error: interrupted while writing; the comparison's files are in {out}",
+              file=sys.stderr)
+        return 130
     return code
+
+
+def md_cell(text: str) -> str:
+    """Text for a markdown table cell: ``|`` escaped, no line breaks."""
+    return str(text).replace("\\", "\\\\").replace("|", "\\|").replace("\n", " ")
 
 
 def metrics_table(ms: dict[str, dict]) -> str:
@@ -297,13 +486,12 @@ def metrics_table(ms: dict[str, dict]) -> str:
             ("τ power share > 10 Hz", "chatter_hf_share", "{:.2f}"),
             ("saturated fraction", "saturated_fraction", "{:.3f}")]
     names = list(ms)
-    lines = ["| metric | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+    lines = ["| metric | " + " | ".join(md_cell(n) for n in names) + " |",
+             "|---" * (len(names) + 1) + "|"]
     for label, key, fmt in rows:
-        cells = []
-        for n in names:
-            v = ms[n].get(key)
-            cells.append(", ".join(fmt.format(x) for x in v) if isinstance(v, list) else "—")
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        cells = [_fmt3(ms[n].get(key), fmt) if isinstance(ms[n].get(key), list) else "—"
+                 for n in names]
+        lines.append(f"| {md_cell(label)} | " + " | ".join(md_cell(c) for c in cells) + " |")
     lines.append("| complete | " + " | ".join(str(ms[n].get("complete")) for n in names) + " |")
     return "\n".join(lines) + "\n"
 
@@ -331,6 +519,14 @@ def main(argv: list[str] | None = None) -> int:
         return {"run": cmd_run, "compare": cmd_compare, "reproduce": cmd_reproduce}[ns.cmd](ns)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a full disk, a folder made read-only meanwhile, …
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        print(f"error: cannot write the output{where}: {exc.strerror or exc}; nothing was "
+              "published", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("error: out of memory; shorten the run or raise --record-every", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)

@@ -25,12 +25,21 @@ VEL_LABELS = (("north", "m/s"), ("east", "m/s"), ("heading", "rad/s"))
 STYLE = {"ftsmc": dict(color="C0", lw=1.2), "dobsmc": dict(color="C3", lw=1.0, ls="--")}
 LABEL = {"ftsmc": "FTSMC (this paper)", "dobsmc": "DOB-SMC (baseline for [48])"}
 MAX_POINTS = 1500  # per curve: enough for a 7-inch figure, and fast to draw
+DPI = 110  # 770 × 660 px for the 7 × 6 in figures: readable on screen, small on disk
+FORMATS = ("png", "svg", "pdf")
+#: symmetric-log linear thresholds: D̃ starts at ~1e3 m/s² and settles in a ±0.02 band; S2
+#: starts at ~1e2 m/s and converges below 1e-6 m/s, so a linear axis shows one spike at t = 0
+SYMLOG = {"D_tilde": 0.01, "S2": 1e-6}
 
 
-def _save(fig, path: Path) -> Path:
-    path = Path(path)
+def _save(fig, path: Path, fmt: str = "png") -> Path:
+    """Save ``fig`` as ``path`` with the suffix of ``fmt`` (png, svg, pdf), atomically."""
+    if fmt not in FORMATS:
+        raise ValueError(f"figure format must be one of {FORMATS}, got {fmt!r}")
+    path = Path(path).with_suffix(f".{fmt}")
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    fig.savefig(tmp, dpi=fig.dpi, format="png", pil_kwargs={"compress_level": 1})
+    kw = {"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}
+    fig.savefig(tmp, dpi=fig.dpi, format=fmt, **kw)
     plt.close(fig)
     os.replace(tmp, path)
     return path
@@ -56,7 +65,7 @@ def _thin(t: np.ndarray, y: np.ndarray, tmax: float | None = None):
 
 
 def _three(title: str, series: dict, labels, ylab: str, tmax: float | None = None,
-           limits=None, dpi: int = 80, symlog: float | None = None):
+           limits=None, dpi: int = DPI, symlog: float | None = None):
     """A 3-row figure, one row per axis; ``series`` maps controller → (t, (N, 3) array).
 
     ``symlog`` = a linear threshold: the y axes are then symmetric-log, so that a large
@@ -82,10 +91,16 @@ def _three(title: str, series: dict, labels, ylab: str, tmax: float | None = Non
     return fig
 
 
-def _case41_jobs(res, out: Path, tmax: float | None, dpi: int) -> list[Callable[[], Path]]:
+def _limits(cfg):
+    """The saturation limits (τ_min, τ_max) of eq. 38 when saturation is on, else None."""
+    sat = cfg.saturation
+    return (np.array(sat.tau_min), np.array(sat.tau_max)) if sat.enabled else None
+
+
+def _case41_jobs(res, out: Path, tmax: float | None, dpi: int, fmt: str = "png"
+                 ) -> list[Callable[[], Path]]:
     """Figures 2–5 of one run, as jobs that draw and save one figure each."""
     name = res.controller
-    t = res.t
     sfx = "with input saturation" if res.config.saturation.enabled else "no saturation"
     specs = [
         (f"Fig. 2: disturbance estimate error D̃ = D̂ − D ({sfx})", "D_tilde", ACC_LABELS, "D̃",
@@ -98,27 +113,30 @@ def _case41_jobs(res, out: Path, tmax: float | None, dpi: int) -> list[Callable[
 
     def job(title, chan, labels, ylab, fname):
         def draw() -> Path:
+            t = res.t
             y = res.D_hat - res.D_true if chan == "D_tilde" else getattr(res, chan)
-            # D̃ starts at ~1e3 m/s² and settles in a ±0.02 band: symmetric-log axes
-            lin = 0.01 if chan == "D_tilde" else None
+            lim = _limits(res.config) if chan == "tau" else None
             return _save(_three(title, {name: (t, y)}, labels, ylab, tmax, dpi=dpi,
-                                symlog=lin), out / fname)
+                                symlog=SYMLOG.get(chan), limits=lim), out / fname, fmt)
         return draw
     return [job(*spec) for spec in specs]
 
 
-def case41_figures(res, outdir: Path | str, tmax: float | None = None, dpi: int = 80
-                   ) -> list[Path]:
+def case41_figures(res, outdir: Path | str, tmax: float | None = None, dpi: int = DPI,
+                   fmt: str = "png") -> list[Path]:
     """Figures 2–5 for one case-4.1 run."""
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    return [draw() for draw in _case41_jobs(res, out, tmax, dpi)]
+    return [draw() for draw in _case41_jobs(res, out, tmax, dpi, fmt)]
 
 
 def trajectories(results: dict, outdir: Path | str, fname: str, title: str,
-                 dpi: int = 80) -> Path:
-    """Fig. 6 style: the reference circle and each run's path in the north–east plane."""
-    fig, ax = plt.subplots(figsize=(6, 6), dpi=dpi)
+                 dpi: int = DPI, fmt: str = "png") -> Path:
+    """Fig. 6 style: the reference circle and each run's path in the north–east plane, and
+    below it the distance from the reference, √(S1_n² + S1_e²) (m, log scale), against t: a
+    60 s run covers a few metres of a 300 m circle, where the paths cannot be told apart."""
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(6, 8), dpi=dpi,
+                                  gridspec_kw={"height_ratios": [3, 1]})
     first = next(iter(results.values()))
     ref = first.config.reference
     a = np.linspace(0, 2 * np.pi, 400)
@@ -135,46 +153,54 @@ def trajectories(results: dict, outdir: Path | str, fname: str, title: str,
     ax.set_title(title)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.subplots_adjust(left=0.14, right=0.97, top=0.93, bottom=0.09)
-    return _save(fig, Path(outdir) / fname)
+    for name, res in results.items():
+        s1 = res.S1
+        dist = np.hypot(s1[:, 0], s1[:, 1])
+        tt, dd = _thin(res.t, np.maximum(dist, 1e-12))
+        ax2.plot(tt, dd, label=LABEL.get(name, name), **STYLE.get(name, {}))
+    ax2.set_yscale("log")
+    ax2.set_xlabel("time t (s)")
+    ax2.set_ylabel("distance from y_d (m)")
+    ax2.grid(alpha=0.3, which="both")
+    fig.subplots_adjust(left=0.14, right=0.97, top=0.95, bottom=0.07, hspace=0.25)
+    return _save(fig, Path(outdir) / fname, fmt)
 
 
 def case42_figures(results: dict, outdir: Path | str, tmax: float | None = None,
-                   dpi: int = 80) -> list[Path]:
+                   dpi: int = DPI, fmt: str = "png") -> list[Path]:
     """Figures 6–9 for case 4.2, one curve per controller (``results``: name → Result)."""
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     first = next(iter(results.values()))
-    sat = first.config.saturation
-    lim = (np.array(sat.tau_min), np.array(sat.tau_max)) if sat.enabled else None
+    lim = _limits(first.config)
     ser = {k: (r.t, r) for k, r in results.items()}
     return [
         trajectories(results, out, "fig6_trajectories.png",
-                     "Fig. 6: trajectories with input saturation", dpi=dpi),
+                     "Fig. 6: trajectories with input saturation", dpi=dpi, fmt=fmt),
         _save(_three("Fig. 7: tracking error S1 with input saturation",
                      {k: (t, r.S1) for k, (t, r) in ser.items()}, NED_LABELS, "S1", tmax,
-                     dpi=dpi), out / "fig7_tracking_error.png"),
+                     dpi=dpi), out / "fig7_tracking_error.png", fmt),
         _save(_three("Fig. 8: sliding mode with input saturation",
                      {k: (t, r.S2) for k, (t, r) in ser.items()}, VEL_LABELS, "S2 / s", tmax,
-                     dpi=dpi), out / "fig8_sliding_mode.png"),
+                     dpi=dpi, symlog=SYMLOG["S2"]), out / "fig8_sliding_mode.png", fmt),
         _save(_three("Fig. 9: control input τ with input saturation",
                      {k: (t, r.tau) for k, (t, r) in ser.items()}, BODY_LABELS, "τ", tmax,
-                     limits=lim, dpi=dpi), out / "fig9_control_input.png"),
+                     limits=lim, dpi=dpi), out / "fig9_control_input.png", fmt),
     ]
 
 
-def run_figures(res, outdir: Path | str, dpi: int = 80,
-                part: tuple[int, int] | None = None) -> list[Path]:
+def run_figures(res, outdir: Path | str, dpi: int = DPI,
+                part: tuple[int, int] | None = None, fmt: str = "png") -> list[Path]:
     """The figures of a single run: the four of Figs. 2–5 and its trajectory.
 
     ``part = (i, n)`` draws only every n-th of them starting at i (so that two processes can
     share the work)."""
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = _case41_jobs(res, out, None, dpi)
+    jobs = _case41_jobs(res, out, None, dpi, fmt)
     jobs.append(lambda: trajectories({res.controller: res}, out, "trajectory.png",
                                      f"trajectory: {res.config.scenario}, {res.controller}",
-                                     dpi=dpi))
+                                     dpi=dpi, fmt=fmt))
     if part is not None:
         jobs = jobs[part[0]::part[1]]
     return [draw() for draw in jobs]

@@ -75,7 +75,16 @@ def from_accumulators(acc: np.ndarray, h: float) -> dict:
     out["chatter_tv_rate"] = (acc[s.A_TV_TAU:s.A_TV_TAU + 3] / T).tolist()
     out["saturated_fraction"] = (acc[s.A_SAT:s.A_SAT + 3] / max(n, 1.0)).tolist()
     out["max_abs_S2_after_transient"] = acc[s.A_MAX_S2:s.A_MAX_S2 + 3].tolist()
+    out["steps_after_transient"] = int(n_late)
+    if n_late == 0:  # a run too short to have a second half: nothing to report, not 0
+        for key in LATE_KEYS:
+            out[key] = [math.nan] * 3
     return out
+
+
+#: the metrics over the second half of the run (NaN, i.e. null in JSON, when it has no step)
+LATE_KEYS = ("rms_error_after_transient", "max_error_after_transient",
+             "rms_D_tilde_after_transient", "chatter_tv_rate", "max_abs_S2_after_transient")
 
 
 def compute(result) -> dict:
@@ -94,8 +103,9 @@ def compute(result) -> dict:
     acc = result.extra.get("acc")
     every_step = acc is not None and result.complete
     late = t >= 0.5 * cfg.duration
-    if not late.any():
-        late = np.ones(n, bool)
+    n_late = int(late.sum())
+    if not n_late:
+        late = np.ones(n, bool)  # computed on every row, then reported as null below
     out["settling_tol"] = list(SETTLE_TOL)
     if every_step:
         out.update(from_accumulators(acc, result.extra["h"]))
@@ -111,6 +121,7 @@ def compute(result) -> dict:
         out["saturated_fraction"] = np.mean(result.tau != result.tau_cmd, axis=0).tolist()
         out["max_abs_S2_after_transient"] = np.abs(result.S2[late]).max(axis=0).tolist()
         out["metrics_on"] = "recorded rows"
+        out["steps_after_transient"] = n_late
     ch = chatter(t[late], result.tau[late])
     if not every_step:
         out["chatter_tv_rate"] = ch["tv_rate"]
@@ -122,6 +133,10 @@ def compute(result) -> dict:
         rms_tau = np.sqrt(np.mean(result.tau_cmd[late] ** 2, axis=0))
         rms_sw = np.sqrt(np.mean(sw[late] ** 2, axis=0))
         out["switching_share_of_tau"] = np.where(rms_tau > 0, rms_sw / rms_tau, 0.0).tolist()
+    if not out["steps_after_transient"]:
+        for key in (*LATE_KEYS, "chatter_hf_share", "switching_share_of_tau"):
+            if key in out:
+                out[key] = [math.nan] * 3
     return out
 
 

@@ -1,54 +1,155 @@
-"""Files a run writes (``--out DIR``), atomically.
+"""Files a run writes (``--out DIR``), published as one unit.
 
-All files are first written into a staging folder inside DIR, then moved into place one by
-one with ``os.replace`` while SIGINT/SIGTERM are held back, so an interrupted run leaves
-either the previous files or the complete new set, each readable.
+All files are written into a staging folder beside DIR (``.DIR.staging-PID-…``, same file
+system), which is then swapped in for DIR (``renameat2(RENAME_EXCHANGE)``, else two renames)
+while SIGINT/SIGTERM are held back: readers of DIR see the previous set of files or the new
+one, never a mix. A killed process's staging folders are removed by the next run into the
+same DIR (``clean_stale``). An existing DIR is only replaced if it is empty or ours.
+
+Memory: a run's rows (``rows_bytes``) stay in memory up to ``STREAM_ABOVE``; beyond, they
+are streamed to per-channel files in the staging folder as the run goes (``run_streamed``),
+and a run whose files the disk cannot hold is refused before it starts (``plan_storage``).
+``results.npz`` is written array by array from views or files, never from a second copy.
+MuJoCo's warning messages go to the run's ``log.txt`` (``capture_mujoco_warnings``), not to
+``MUJOCO_LOG.TXT`` in the working directory.
 
 * ``results.npz`` — every array of ``sim.Result`` under its public name, plus ``t``;
 * ``metrics.json`` — ``metrics.compute``, t1/t2, status, versions of ftsmc_mj and MuJoCo, seed;
 * ``config.toml`` — the full resolved ``Config`` (``run --config`` reproduces the run);
 * ``run.rrd`` — ``recording.write_rrd``;
-* ``figures/*.png`` — ``figures.run_figures``.
+* ``figures/*.png`` (or ``.svg``/``.pdf``) — ``figures.run_figures``;
+* ``log.txt`` — MuJoCo's warnings during the run, if any.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import glob
 import json
+import mmap
 import os
+import re
 import shutil
 import signal
 import tempfile
 import threading
+import time
+import zipfile
 from collections.abc import Iterator
-from importlib import metadata
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from . import figures, recording
+from ._cache import version
 from .config import save_toml
 from .metrics import compute
-from .validation import ConfigError
+from .sim import (
+    CHANNELS,
+    COL,
+    N_COLS,
+    STATUS_INTERRUPTED,
+    STATUS_OK,
+    Result,
+    Simulation,
+    interrupted_message,
+    make_result,
+)
+from .validation import ConfigError, SimulationError
 
 
-def version() -> str:
+def read_metrics(folder: Path | str) -> dict:
+    """A published run's ``metrics.json``."""
+    return json.loads((Path(folder) / "metrics.json").read_text())
+
+
+def drop_raw(result) -> None:
+    """Delete a streamed result's channel files (once its files are written)."""
+    for p in (getattr(result, "raw_files", None) or {}).values():
+        Path(p).unlink(missing_ok=True)
+
+
+#: the entries a folder this package publishes may hold: an existing ``--out`` folder holding
+#: anything else is refused, never replaced (``--out ~/Documents`` must not delete files)
+MARKER = ".ftsmc_mj"
+KNOWN_ENTRIES = {"results.npz", "metrics.json", "config.toml", "run.rrd", "figures", "log.txt",
+                 "metrics.md", "reproduction.md", "runs", MARKER}
+_STAGE_RE = re.compile(r"\.(?P<name>.+)\.(?:staging|old)-(?P<pid>\d+)-[A-Za-z0-9_]+")
+
+
+def _ours(p: Path) -> bool:
+    """Whether folder ``p`` is empty or holds only what this package writes."""
+    if (p / MARKER).exists():
+        return True
+    for e in p.iterdir():
+        if e.name in KNOWN_ENTRIES or e.name.startswith((".staging-", ".probe-")):
+            continue
+        # a comparison's per-controller folder (written before the marker existed)
+        if e.is_dir() and (e / "metrics.json").exists() and \
+                all(x.name in KNOWN_ENTRIES for x in e.iterdir()):
+            continue
+        return False
+    return True
+
+
+def _alive(pid: int) -> bool:
     try:
-        return metadata.version("ftsmc-mj")
-    except metadata.PackageNotFoundError:  # running from a checkout without install
-        return "0.1.0+src"
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
-def prepare_out(path: Path | str) -> Path:
-    """Create DIR if needed and prove it writable, before anything runs."""
+def clean_stale(out: Path | str) -> list[Path]:
+    """Remove the staging (and swapped-out) folders of ``out`` that a killed process left
+    beside it (``.NAME.staging-PID-…``, ``.NAME.old-PID-…`` whose PID is gone)."""
+    out = Path(out).absolute()
+    removed = []
+    if not out.parent.is_dir():
+        return removed
+    for e in out.parent.glob(f".{glob.escape(out.name)}.*"):
+        m = _STAGE_RE.fullmatch(e.name)
+        if m and m["name"] == out.name and int(m["pid"]) != os.getpid() and \
+                not _alive(int(m["pid"])):
+            shutil.rmtree(e, ignore_errors=True)
+            removed.append(e)
+    return removed
+
+
+def prepare_out(path: Path | str | None, replace: bool = True) -> Path:
+    """Check an output folder before anything runs; ConfigError("--out", …) when it cannot be.
+
+    ``replace``: the folder is published whole (``publishing``): it must be new, empty or a
+    folder this package wrote, and its parent writable (the staging folder goes there). Else
+    (a sweep's folder, which accumulates) it is created and proven writable."""
+    if path is None or not str(path).strip():
+        raise ConfigError("--out", "must name a folder (got an empty path)", str(path or ""))
     p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ConfigError("--out", f"{p} exists and is not a folder")
+    if replace:
+        if p.exists() and p.resolve() == Path.cwd().resolve():
+            raise ConfigError("--out", "the current folder cannot be replaced by a run; "
+                              "name a sub-folder", str(p))
+        if p.is_dir() and not _ours(p):
+            raise ConfigError("--out", f"{p} holds files that ftsmc_mj did not write; name a "
+                              "new or empty folder (it would be replaced as a whole)")
+        probe_dir = p.absolute().parent
+    else:
+        probe_dir = p
     try:
-        p.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=p, prefix=".probe-"):
+        probe_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=probe_dir, prefix=".probe-"):
             pass
     except OSError as exc:
-        raise ConfigError("--out", f"cannot write to {p}: {exc.strerror or exc}") from None
+        raise ConfigError("--out", f"cannot write to {probe_dir}: {exc.strerror or exc}"
+                          ) from None
+    if replace:
+        clean_stale(p)
     return p
 
 
@@ -94,8 +195,22 @@ def dumps(doc) -> str:
 
 
 def save_npz(result, path: Path) -> None:
-    with open(path, "wb") as fh:
-        np.savez(fh, **{k: np.ascontiguousarray(v) for k, v in result.arrays().items()})
+    """``results.npz``: every array of ``result.arrays()`` (``np.load`` reads what ``np.savez``
+    would have written). Each array goes into the zip straight from its strided view, in
+    chunks (``np.lib.format.write_array``); a streamed result's arrays are copied from their
+    files. Never a second full copy of the rows in memory."""
+    raw = getattr(result, "raw_files", None)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+        for name, arr in (raw.items() if raw else result.arrays().items()):
+            with zf.open(f"{name}.npy", "w", force_zip64=True) as fh:
+                if raw:
+                    shape = result.shape_of(name)
+                    np.lib.format.write_array_header_1_0(
+                        fh, {"descr": "<f8", "fortran_order": False, "shape": shape})
+                    with open(arr, "rb") as src:
+                        shutil.copyfileobj(src, fh, 1 << 20)
+                else:
+                    np.lib.format.write_array(fh, arr, allow_pickle=False)
 
 
 def metrics_doc(result, extra: dict | None = None) -> dict:
@@ -110,16 +225,84 @@ def metrics_doc(result, extra: dict | None = None) -> dict:
     return doc
 
 
+# ------------------------------------------------------------------ publishing a folder whole
+_RENAME_EXCHANGE = 2  # renameat2 flag (Linux ≥ 3.15)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (``renameat2(RENAME_EXCHANGE)``); False where unsupported."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd = -100
+    return fn(at_fdcwd, os.fsencode(str(a)), at_fdcwd, os.fsencode(str(b)),
+              _RENAME_EXCHANGE) == 0
+
+
+def swap_in(stage: Path, out: Path) -> None:
+    """Make the complete folder ``stage`` the folder ``out``: readers of ``out`` see its old
+    set of files or the new one, never a mix. Atomic exchange where the OS has it, else two
+    renames (``out`` is briefly absent, never mixed); the old set is then removed."""
+    stage, out = Path(stage), Path(out)
+    if not out.exists():
+        os.rename(stage, out)
+        return
+    if _exchange(stage, out):
+        shutil.rmtree(stage, ignore_errors=True)  # it now holds the old set
+        return
+    old = out.parent / stage.name.replace(".staging-", ".old-", 1)
+    os.rename(out, old)
+    os.rename(stage, out)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def new_stage(out: Path | str) -> Path:
+    """A fresh staging folder beside ``out`` (same file system, so renames are atomic):
+    ``.NAME.staging-PID-RANDOM``; ``clean_stale`` removes it if this process dies."""
+    out = Path(out).absolute()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-{os.getpid()}-",
+                                  dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    stage.chmod(0o777 & ~umask)  # a normal folder once published (mkdtemp makes it 0700)
+    return stage
+
+
+def publish_stage(stage: Path, out: Path | str) -> None:
+    """Mark ``stage`` as ours and swap it in for ``out``, SIGINT/SIGTERM held meanwhile."""
+    with held_signals():
+        (stage / MARKER).write_text("written by ftsmc_mj; the folder is replaced as a whole\n")
+        swap_in(stage, Path(out))
+
+
+@contextlib.contextmanager
+def publishing(out: Path | str, stage: Path | None = None) -> Iterator[Path]:
+    """Write a folder's files into a staging folder beside ``out``, then swap it in whole.
+
+    Yields the staging folder. On an exception (Ctrl-C included) nothing is published and the
+    staging folder is removed."""
+    stage = stage or new_stage(out)
+    try:
+        yield stage
+        publish_stage(stage, out)
+    finally:
+        if stage.exists():
+            shutil.rmtree(stage, ignore_errors=True)
+
+
 @contextlib.contextmanager
 def staged(out: Path | str) -> Iterator[tuple[Path, list[Path]]]:
-    """Write into a staging folder inside ``out``; on success ``publish`` it into ``out``.
+    """Merge files into an existing folder that is not ours alone (``docs/``): write them into
+    a staging folder beside it, then move them in one by one, signals held.
 
     Yields ``(stage, stale)``: append to ``stale`` files of an earlier run that this one does
-    not replace. The staging folder is removed whatever happens.
-    """
+    not replace. The staging folder is removed whatever happens."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
+    stage = new_stage(out)
     stale: list[Path] = []
     try:
         yield stage, stale
@@ -128,58 +311,9 @@ def staged(out: Path | str) -> Iterator[tuple[Path, list[Path]]]:
         shutil.rmtree(stage, ignore_errors=True)
 
 
-def write_run(out: Path | str, result, *, rrd: bool = True, figs: bool = True,
-              extra: dict | None = None) -> None:
-    """Write the run's files into ``out`` atomically."""
-    out = Path(out)
-    with staged(out) as (stage, stale):
-        save_npz(result, stage / "results.npz")
-        (stage / "metrics.json").write_text(dumps(metrics_doc(result, extra)))
-        save_toml(result.config, stage / "config.toml")
-        draw = figs and len(result.t) > 1
-        # Figures are drawn by two processes (a fork drawing every other one, made before any
-        # other thread exists) while rerun encodes the recording in its own threads.
-        child = _fork_figures(result, stage / "figures") if draw else None
-        writer = None
-        if rrd:
-            writer = threading.Thread(target=recording.write_rrd,
-                                      args=(result, stage / "run.rrd"))
-            writer.start()
-        try:
-            if draw:
-                figures.run_figures(result, stage / "figures",
-                                    part=(0, 2) if child else None)
-        finally:
-            if writer is not None:
-                writer.join()
-            if child and os.waitpid(child, 0)[1] != 0:
-                figures.run_figures(result, stage / "figures", part=(1, 2))  # child failed
-        if not rrd:
-            stale.append(out / "run.rrd")
-        if not draw:
-            stale += sorted((out / "figures").glob("*.png"))
-
-
-def _fork_figures(result, folder: Path) -> int | None:
-    """Fork a child that draws the odd-numbered figures; its pid, or None (no fork here)."""
-    if not hasattr(os, "fork") or threading.active_count() > 1:
-        return None
-    folder.mkdir(parents=True, exist_ok=True)
-    pid = os.fork()
-    if pid == 0:  # pragma: no cover - runs in the child
-        code = 1
-        try:
-            figures.run_figures(result, folder, part=(1, 2))
-            code = 0
-        finally:
-            os._exit(code)
-    return pid
-
-
 def publish(stage: Path, out: Path, stale: list[Path] = ()) -> list[Path]:
     """Move every file of ``stage`` into ``out`` (same relative path), and remove ``stale``
-    files of an earlier run that this one does not replace, signals held: the folder then
-    describes one run only."""
+    files, signals held (used for ``docs/``, which also holds files not ours)."""
     done = []
     with held_signals():
         for p in stale:
@@ -192,3 +326,234 @@ def publish(stage: Path, out: Path, stale: list[Path] = ()) -> list[Path]:
             os.replace(src, dst)
             done.append(dst)
     return done
+
+
+# ------------------------------------------------------------------ a run's files
+
+
+def write_run(folder: Path | str, result, *, rrd: bool = True, figs: bool = True,
+              extra: dict | None = None, fmt: str = "png", log: list[str] = ()) -> list[str]:
+    """Write the run's files into ``folder`` (a staging folder: ``publishing`` swaps it in).
+
+    Returns notes for the user (figures skipped and why)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    notes = []
+    save_npz(result, folder / "results.npz")
+    (folder / "metrics.json").write_text(dumps(metrics_doc(result, extra)))
+    save_toml(result.config, folder / "config.toml")
+    if log:
+        (folder / "log.txt").write_text("".join(f"{line.rstrip()}\n" for line in log))
+    draw = figs and len(result.t) > 1
+    if figs and not draw:
+        notes.append(f"figures skipped: the run recorded {len(result.t)} row(s); a figure "
+                     "needs at least 2")
+    # Figures are drawn by two processes (a fork drawing every other one, made before any
+    # other thread exists) while rerun encodes the recording in its own threads.
+    child = _fork_figures(result, folder / "figures", fmt) if draw else None
+    writer = None
+    if rrd:
+        writer = threading.Thread(target=recording.write_rrd, args=(result, folder / "run.rrd"))
+        writer.start()
+    try:
+        if draw:
+            figures.run_figures(result, folder / "figures", part=(0, 2) if child else None,
+                                fmt=fmt)
+    finally:
+        if writer is not None:
+            writer.join()
+        if child and os.waitpid(child, 0)[1] != 0:
+            figures.run_figures(result, folder / "figures", part=(1, 2), fmt=fmt)
+    return notes
+
+
+def _fork_figures(result, folder: Path, fmt: str) -> int | None:
+    """Fork a child that draws the odd-numbered figures; its pid, or None (no fork here)."""
+    if not hasattr(os, "fork") or threading.active_count() > 1:
+        return None
+    folder.mkdir(parents=True, exist_ok=True)
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - runs in the child
+        code = 1
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides
+            figures.run_figures(result, folder, part=(1, 2), fmt=fmt)
+            code = 0
+        finally:
+            os._exit(code)
+    return pid
+
+
+# ------------------------------------------------------------------ memory and disk
+#: rows above this many bytes are streamed to disk instead of held (the default full lap's
+#: 154 MB included: ``benchmarks/bench_cli_memory.py``)
+STREAM_ABOVE = 32 << 20
+DISK_MARGIN = 64 << 20
+
+
+def mem_available() -> int:
+    """Bytes of memory available to a new allocation (``MemAvailable`` of /proc/meminfo, else
+    free physical pages)."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 1 << 62
+
+
+def rows_bytes(cfg) -> int:
+    """Bytes of a run's recorded rows: ceil(n_steps / record_stride) × N_COLS × 8."""
+    from .sim import N_COLS
+    every = cfg.record_stride
+    return -(-cfg.n_steps // every) * N_COLS * 8
+
+
+def _gb(x: float) -> str:
+    return f"{x / 1e9:.3g} GB"
+
+
+def plan_storage(cfgs, folder: Path | str) -> bool:
+    """Whether the runs' rows go to disk (True) or stay in memory; ConfigError naming the
+    numbers when neither can hold them (nothing has run yet).
+
+    In memory when all rows take ≤ ``STREAM_ABOVE`` and at most half the available memory;
+    else streamed to the staging folder, which then needs them twice (row files and
+    ``results.npz``). ``results.npz`` always needs their size on disk."""
+    need = sum(rows_bytes(c) for c in cfgs)
+    avail = mem_available()
+    free = shutil.disk_usage(folder).free
+    stream = need > STREAM_ABOVE or need > avail // 2
+    disk_need = need * (2 if stream else 1) + DISK_MARGIN
+    if disk_need > free:
+        c = cfgs[0]
+        raise ConfigError(
+            "duration / record_every",
+            f"the recorded rows ({-(-c.n_steps // c.record_stride)} of {c.n_steps} steps, "
+            f"record stride {c.record_stride}) need {_gb(need)}; writing them needs "
+            f"{_gb(disk_need)} on disk where {folder} has {_gb(free)} free (memory available: "
+            f"{_gb(avail)}); shorten the run or raise record_every",
+            c.duration)
+    return stream
+
+
+class StreamedResult(Result):
+    """A ``sim.Result`` whose arrays live in per-channel files (``raw_files``): each access
+    maps the file afresh, so only what a reader holds is resident."""
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        d = self.__dict__
+        if name in COL and "raw_files" in d:
+            return self._map(name)
+        return super().__getattr__(name)
+
+    @property
+    def t(self) -> np.ndarray:
+        return self._map("t")
+
+    def shape_of(self, name: str) -> tuple[int, ...]:
+        return (self.n_rows,) if name == "t" else (self.n_rows, 3)
+
+    def _map(self, name: str) -> np.ndarray:
+        shape = self.shape_of(name)
+        if self.n_rows == 0:
+            return np.zeros(shape)
+        return np.memmap(self.raw_files[name], dtype=np.float64, mode="r", shape=shape)
+
+
+def run_streamed(cfg, folder: Path | str, progress=None, chunk: int = 20000) -> StreamedResult:
+    """``sim.run(cfg)`` with its rows written to per-channel files in ``folder`` as the run
+    goes (same values, bit for bit; the metric accumulators are the same).
+
+    The row buffer ``Simulation.advance`` indexes is an anonymous memory map: pages exist only
+    once written, and each chunk's rows are released (``MADV_DONTNEED``) once copied to the
+    files, so the resident memory stays a few MB whatever the run's length."""
+    folder = Path(folder)
+    s = Simulation(cfg)
+    n, every = cfg.n_steps, cfg.record_stride
+    rows = -(-n // every)
+    row_b = N_COLS * 8
+    mm = mmap.mmap(-1, max(rows * row_b, mmap.PAGESIZE))
+    rec = np.frombuffer(mm, dtype=np.float64, count=rows * N_COLS).reshape(rows, N_COLS)
+    names = ["t", *CHANNELS]
+    raw = {k: folder / f".{k}.raw" for k in names}
+    files = {k: open(p, "wb") for k, p in raw.items()}
+    written = 0
+    block = None
+
+    def flush() -> None:
+        nonlocal written
+        upto = min(rows, -(-s.k // every))
+        if upto <= written:
+            return
+        nonlocal block
+        block = rec[written:upto]
+        files["t"].write(np.ascontiguousarray(block[:, 0]).tobytes())
+        for k in CHANNELS:
+            c = COL[k]
+            files[k].write(np.ascontiguousarray(block[:, c:c + 3]).tobytes())
+        lo = (written * row_b) // mmap.PAGESIZE * mmap.PAGESIZE
+        hi = (upto * row_b) // mmap.PAGESIZE * mmap.PAGESIZE
+        if hi > lo and hasattr(mm, "madvise"):
+            mm.madvise(mmap.MADV_DONTNEED, lo, hi - lo)
+        written = upto
+
+    t0 = time.perf_counter()
+    status, message = STATUS_OK, ""
+    try:
+        try:
+            while s.k < n:
+                try:
+                    s.advance(min(chunk, n - s.k), rec, every)
+                finally:
+                    flush()
+                if progress is not None:
+                    progress(s.k, n)
+        except SimulationError as exc:
+            status, message = s.status, str(exc)
+        except KeyboardInterrupt:
+            status, message = STATUS_INTERRUPTED, interrupted_message(s.k, s.h)
+        wall = time.perf_counter() - t0
+    finally:
+        for fh in files.values():
+            fh.close()
+    base = make_result(cfg, np.zeros((0, N_COLS)), s.controller.name, status, message, wall,
+                       s.acc, s.h)
+    rec = block = None  # noqa: F841 - release the buffer's exports before closing it
+    mm.close()
+    res = StreamedResult(config=cfg, data=np.zeros((0, N_COLS)), controller=base.controller,
+                         status=status, message=message, wall_time=wall, extra=base.extra)
+    res.raw_files = raw
+    res.n_rows = written
+    return res
+
+
+# ------------------------------------------------------------------ MuJoCo's warnings
+_WARN_CB = None
+WARNINGS: list[str] = []
+
+
+def capture_mujoco_warnings() -> list[str]:
+    """Route MuJoCo's warning messages into ``WARNINGS`` (the run writes them to its
+    ``log.txt``) instead of MuJoCo's default, which prints them and appends them to
+    ``MUJOCO_LOG.TXT`` in the current directory. Sets libmujoco's ``mju_user_warning`` hook
+    (process-wide, idempotent); the run still sees each warning in ``data.warning``."""
+    global _WARN_CB
+    if _WARN_CB is None:
+        from .native import _mujoco_lib
+        proto = ctypes.CFUNCTYPE(None, ctypes.c_char_p)
+
+        def hook(msg: bytes) -> None:
+            WARNINGS.append("MuJoCo warning: " + msg.decode("utf-8", "replace"))
+
+        cb = proto(hook)
+        ptr = ctypes.c_void_p.in_dll(ctypes.CDLL(str(_mujoco_lib())), "mju_user_warning")
+        if ptr.value is None:
+            ptr.value = ctypes.cast(cb, ctypes.c_void_p).value
+            _WARN_CB = cb  # keep it alive
+    return WARNINGS

@@ -225,19 +225,28 @@ Case 4.2, FTSMC against DOB-SMC: ![Fig. 6](figures/fig6_trajectories.png)
 """
 
 
-def reproduce(out: Path, docs: Path | None, quiet: bool = False) -> int:
+def reproduce(out: Path | str, docs: Path | None, quiet: bool = False) -> int:
+    """Run every case, write ``out`` (published whole: ``output.publishing``) with the table,
+    the figures and, per run, ``runs/CASE-CONTROLLER-MODEL/{config.toml,metrics.json}`` so
+    that each figure and number traces back to its exact configuration."""
     out = output.prepare_out(out)
     runs = _runs(quiet)
     md, _ = table(runs)
-    with output.staged(out) as (stage, _):
-        figdir = stage / "figures"
-        figures.case41_figures(runs[("4.1", "ftsmc", "paper")], figdir)
-        figures.case42_figures({c: runs[("4.2", c, "paper")] for c in ("ftsmc", "dobsmc")},
-                               figdir)
-        for m in MODELS:
-            figures.case42_figures({c: runs[("4.2", c, m)] for c in ("ftsmc", "dobsmc")},
-                                   stage / "figures" / m)
-        (stage / "reproduction.md").write_text(HEADER + md + FOOTER)
+    with output.publishing(out) as stage:
+        with output.held_signals():
+            for (case, ctl, model), res in runs.items():
+                d = stage / "runs" / f"{case}-{ctl}-{model}"
+                d.mkdir(parents=True)
+                config.save_toml(res.config, d / "config.toml")
+                (d / "metrics.json").write_text(output.dumps(output.metrics_doc(res)))
+            figdir = stage / "figures"
+            figures.case41_figures(runs[("4.1", "ftsmc", "paper")], figdir)
+            figures.case42_figures({c: runs[("4.2", c, "paper")] for c in ("ftsmc", "dobsmc")},
+                                   figdir)
+            for m in MODELS:
+                figures.case42_figures({c: runs[("4.2", c, m)] for c in ("ftsmc", "dobsmc")},
+                                       stage / "figures" / m)
+            (stage / "reproduction.md").write_text(HEADER + md + FOOTER)
     if docs is not None:
         with output.staged(docs) as (stage, _):
             figures.case41_figures(runs[("4.1", "ftsmc", "paper")], stage / "figures", dpi=55)
@@ -246,5 +255,6 @@ def reproduce(out: Path, docs: Path | None, quiet: bool = False) -> int:
             (stage / "reproduction.md").write_text(HEADER + md + FOOTER)
     if not quiet:
         print(md)
-        print(f"wrote {out}/reproduction.md and figures" + (f"; refreshed {docs}" if docs else ""))
+        print(f"wrote {out}/reproduction.md, figures/ and runs/*/config.toml + metrics.json"
+              + (f"; refreshed {docs}" if docs else ""))
     return 0

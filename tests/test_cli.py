@@ -107,7 +107,7 @@ def test_figures_have_labelled_axes(monkeypatch, tmp_path):
     """Figs. 2–9: every axis has an x label (time or east) and a y label with a unit."""
     made = []
 
-    def capture(fig, path):
+    def capture(fig, path, fmt="png"):
         made.append((Path(path).name, fig))
         return Path(path)
     monkeypatch.setattr(figures, "_save", capture)
