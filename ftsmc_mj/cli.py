@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import re
 import signal
 import stat
@@ -528,8 +529,14 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         print("error: out of memory; shorten the run or raise --record-every", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(f"error: {exc or 'interrupted'}", file=sys.stderr)
+        if ns.cmd == "sweep":
+            from . import sweep
+            if sweep.batch_running():  # its rows are not kept: do not wait seconds for it
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(130)
         return 130
 
 

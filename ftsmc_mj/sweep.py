@@ -35,7 +35,9 @@ import itertools
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -48,10 +50,28 @@ from . import config as cfgmod
 from .validation import ConfigError, check_choice
 
 AXES = ("n", "e", "psi")
-PLOT_METRICS = ("max_error_after_transient", "rms_error_after_transient", "chatter_tv_rate")
-PLOT_LABELS = {"max_error_after_transient": "max |S1| after transient\nmax over n, e (m)",
+
+#: a sweep row's ``status``: a run's own ``sim.STATUS_*``, or one of these two (each code one
+#: meaning; ``status_name`` in the table spells it)
+STATUS_REFUSED = 10   # the configuration was refused (ConfigError): nothing ran
+STATUS_CRASHED = 11   # the run raised an exception (a bug or a resource): see ``reason``
+STATUS_NAMES = {0: "ok", 1: "bad_command", 2: "mujoco_warning", 3: "nonfinite",
+                4: "out_of_bounds", -1: "interrupted", STATUS_REFUSED: "refused",
+                STATUS_CRASHED: "crashed"}
+#: at most this many runs in one sweep (checked from the axes' lengths before any job is
+#: built: two axes of 100 000 points would otherwise allocate 10¹⁰ jobs)
+MAX_RUNS = 1_000_000
+#: every per-axis metric of ``metrics.compute`` (each plot shows the worse of the n, e axes)
+PLOT_METRICS = ("settling_time", "max_error_after_transient", "rms_error_after_transient",
+                "rms_D_tilde_after_transient", "chatter_tv_rate", "chatter_hf_share",
+                "saturated_fraction")
+PLOT_LABELS = {"settling_time": "settling time\nmax over n, e (s)",
+               "max_error_after_transient": "max |S1| after transient\nmax over n, e (m)",
                "rms_error_after_transient": "RMS S1 after transient\nmax over n, e (m)",
-               "chatter_tv_rate": "τ total variation\nmax over X, Y (N/s)"}
+               "rms_D_tilde_after_transient": "RMS D̃ after transient\nmax over n, e (m/s²)",
+               "chatter_tv_rate": "τ total variation\nmax over X, Y (N/s)",
+               "chatter_hf_share": "τ power > 10 Hz\nmax over X, Y (share)",
+               "saturated_fraction": "saturated fraction\nmax over X, Y (share)"}
 
 
 def parse_grid(spec: str) -> tuple[str, list]:
@@ -113,11 +133,18 @@ def run_id(overrides: dict) -> str:
 def make_jobs(scenario: str, grids: list[tuple[str, list]], seeds: list[int],
               samples: list[tuple[str, float, float]] = (), n_samples: int = 0,
               sample_seed: int = 0, fixed: dict | None = None) -> list[dict]:
-    """Every run's overrides; one dict each (``scenario`` included)."""
+    """Every run's overrides; one dict each (``scenario`` included). More than ``MAX_RUNS``
+    runs is refused from the axes' lengths, before any job is built."""
     check_choice("--scenario", scenario, tuple(cfgmod.SCENARIOS))
     keys = [k for k, _ in grids]
     if len(set(keys)) != len(keys):
         raise ConfigError("--grid", "a field appears twice", keys)
+    if n_samples < 0:
+        raise ConfigError("--samples", "must be ≥ 0", n_samples)
+    total = count_runs(grids, seeds, samples, n_samples)
+    if total > MAX_RUNS:
+        raise ConfigError("--grid/--seeds/--samples", f"the sweep would have {total:.3g} runs "
+                          f"(the product of the axes); at most {MAX_RUNS:,}", total)
     combos = list(itertools.product(*[v for _, v in grids])) if grids else [()]
     draws: list[dict] = [{}]
     if samples and n_samples > 0:
@@ -134,6 +161,13 @@ def make_jobs(scenario: str, grids: list[tuple[str, list]], seeds: list[int],
                 ov["seed"] = seed
                 jobs.append({"scenario": scenario, "overrides": ov})
     return jobs
+
+
+def count_runs(grids: list[tuple[str, list]], seeds: list[int],
+               samples: list[tuple[str, float, float]] = (), n_samples: int = 0) -> int:
+    """The number of runs a sweep makes: grid points × random draws × seeds."""
+    n = math.prod(len(v) for _, v in grids) * len(seeds)
+    return n * (n_samples if samples and n_samples > 0 else 1)
 
 
 BATCH_MAX = 256
@@ -156,6 +190,7 @@ def _fill_row(row: dict, cfg: cfgmod.Config, res) -> None:
     from .metrics import compute
     m = compute(res)
     row["status"] = int(res.status)
+    row["status_name"] = STATUS_NAMES.get(int(res.status), str(res.status))
     row["reason"] = res.message
     row["controller"] = cfg.controller
     for key, val in m.items():
@@ -169,6 +204,10 @@ def _fill_row(row: dict, cfg: cfgmod.Config, res) -> None:
     row["batch_size"] = int(res.extra.get("batch_size", 1))
 
 
+def _failed(row: dict, status: int, reason: str) -> None:
+    row.update(status=status, status_name=STATUS_NAMES[status], reason=reason)
+
+
 def run_one(job: dict) -> dict:
     """Run one job alone; never raises: failures come back as a row with status and reason."""
     from . import sim
@@ -178,11 +217,9 @@ def run_one(job: dict) -> dict:
         cfg = _job_config(job)
         _fill_row(row, cfg, sim.run(cfg))
     except ConfigError as exc:
-        row["status"] = 2
-        row["reason"] = str(exc)
+        _failed(row, STATUS_REFUSED, str(exc))
     except Exception as exc:  # a crash in one run must not stop the sweep
-        row["status"] = 4
-        row["reason"] = f"{type(exc).__name__}: {exc}"
+        _failed(row, STATUS_CRASHED, f"{type(exc).__name__}: {exc}")
     row["wall_time"] = time.perf_counter() - t0
     return row
 
@@ -202,7 +239,8 @@ def run_jobs(jobs: list[dict], nthread: int = 1,
             ok.append(job)
         except ConfigError as exc:
             row = _new_row(job)
-            row.update(status=2, reason=str(exc), wall_time=0.0)
+            _failed(row, STATUS_REFUSED, str(exc))
+            row["wall_time"] = 0.0
             rows.append(row)
     if not cfgs:
         return rows
@@ -216,8 +254,7 @@ def run_jobs(jobs: list[dict], nthread: int = 1,
         try:
             _fill_row(row, cfg, res)
         except Exception as exc:
-            row["status"] = 4
-            row["reason"] = f"{type(exc).__name__}: {exc}"
+            _failed(row, STATUS_CRASHED, f"{type(exc).__name__}: {exc}")
         row["wall_time"] = res.wall_time + time.perf_counter() - t0
         rows.append(row)
     return rows
@@ -260,20 +297,50 @@ def make_batches(jobs: list[dict], size: int = 0, workers: int = 1) -> list[list
 
 
 def _write_row(rows_dir: Path, row: dict) -> None:
+    """``rows/<id>.json``, durable before it counts as done: written to a temporary file,
+    fsynced, renamed into place, the folder fsynced."""
     tmp = rows_dir / f".{row['id']}.{os.getpid()}.tmp"
     from .output import json_safe
-    tmp.write_text(json.dumps(json_safe(row), allow_nan=False))
+    with open(tmp, "w") as fh:
+        fh.write(json.dumps(json_safe(row), allow_nan=False))
+        fh.flush()
+        os.fsync(fh.fileno())
     os.replace(tmp, rows_dir / f"{row['id']}.json")
+    try:
+        fd = os.open(rows_dir, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    except OSError:  # pragma: no cover - a file system without directory fsync
+        pass
+
+
+def read_row(p: Path) -> dict | None:
+    """A row file's row, or None if it does not parse or is not the row of its name (an
+    empty or truncated file after a crash or a full disk)."""
+    try:
+        row = json.loads(p.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(row, dict) or row.get("id") != p.stem or "status" not in row:
+        return None
+    return row
 
 
 def load_rows(rows_dir: Path) -> list[dict]:
-    rows = []
-    for p in sorted(rows_dir.glob("*.json")):
-        try:
-            rows.append(json.loads(p.read_text()))
-        except (OSError, json.JSONDecodeError):
-            continue  # never half-written (atomic), but be safe
-    return rows
+    return [r for p in sorted(rows_dir.glob("*.json")) if (r := read_row(p)) is not None]
+
+
+def done_ids(rows_dir: Path) -> set[str]:
+    """The ids of the valid row files; invalid ones are removed (their runs run again)."""
+    done = set()
+    for p in rows_dir.glob("*.json"):
+        if read_row(p) is None:
+            p.unlink(missing_ok=True)
+        else:
+            done.add(p.stem)
+    return done
 
 
 def write_table(rows: list[dict], path: Path) -> None:
@@ -297,32 +364,71 @@ def write_table(rows: list[dict], path: Path) -> None:
 
 
 class _Progress:
+    """The sweep's progress bar (tqdm, on stderr): runs done and failed, and how far the
+    running batch has got (its hull-steps)."""
+
     def __init__(self, total: int, quiet: bool) -> None:
-        self.total, self.quiet, self.t0 = total, quiet, time.perf_counter()
         self.done = self.failed = 0
+        self.bar = None
+        if not quiet and total:
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, unit="run", desc="sweep", file=sys.stderr,
+                            mininterval=0.5 if sys.stderr.isatty() else 5.0,
+                            dynamic_ncols=True)
 
     def update(self, row: dict) -> None:
         self.done += 1
         self.failed += row.get("status", 0) != 0
-        self.show()
-
-    def show(self, running: str = "") -> None:
-        if self.quiet:
-            return
-        el = time.perf_counter() - self.t0
-        sys.stderr.write(f"\rruns {self.done}/{self.total} done, {self.failed} failed, "
-                         f"{self.done / max(el, 1e-9):.1f} runs/s, {el:.0f} s {running}   ")
-        sys.stderr.flush()
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"{self.failed} failed", refresh=False)
+            self.bar.update(1)
 
     def batch(self, size: int) -> Callable[[int, int], None]:
         """A ``BatchRun`` progress callback: how far the running batch has got."""
         def cb(done: int, total: int) -> None:
-            self.show(f"(batch of {size}: {100 * done / max(total, 1):.0f} %)")
+            if self.bar is not None:
+                self.bar.set_postfix_str(f"{self.failed} failed; batch of {size}: "
+                                         f"{100 * done / max(total, 1):.0f} %")
         return cb
 
     def close(self) -> None:
-        if not self.quiet and self.done:
-            sys.stderr.write("\n")
+        if self.bar is not None:
+            self.bar.close()
+
+
+BATCH_THREAD = "sweep-batch"
+_BUSY: list[threading.Event] = []  # one per batch thread, set when it has returned
+
+
+def batch_running() -> bool:
+    """Whether a batch cut short by Ctrl-C still computes in its thread (the process should
+    then end with ``os._exit``: a normal exit would wait for the compiled call to return).
+    (An Event, not ``Thread.is_alive``: a join interrupted by Ctrl-C can make that False.)"""
+    return any(not e.is_set() for e in _BUSY)
+
+
+def _interruptible(fn: Callable, *args):
+    """``fn(*args)`` in a daemon thread while the main thread waits in 0.1 s steps, so that
+    Ctrl-C/SIGTERM is taken at once even while a compiled batch call runs for seconds (the
+    batch's runs are then lost: they run again on resume; the thread dies with the process)."""
+    box: dict[str, Any] = {}
+    finished = threading.Event()
+
+    def target() -> None:
+        try:
+            box["r"] = fn(*args)
+        except BaseException as exc:  # handed to the main thread
+            box["e"] = exc
+        finally:
+            finished.set()
+    _BUSY[:] = [e for e in _BUSY if not e.is_set()] + [finished]
+    th = threading.Thread(target=target, name=BATCH_THREAD, daemon=True)
+    th.start()
+    while not finished.wait(0.1):
+        pass
+    if "e" in box:
+        raise box["e"]
+    return box["r"]
 
 
 def execute(jobs: list[dict], out: Path, *, workers: int | None = None,
@@ -331,14 +437,16 @@ def execute(jobs: list[dict], out: Path, *, workers: int | None = None,
     """Run the jobs not done yet; returns (ran now, skipped as done).
 
     ``workers`` processes (default 1), ``threads`` per batch (0: the cores divided among the
-    workers; 1 on Ray), ``batch`` runs per batch (0: auto, ``make_batches``)."""
+    workers; 1 on Ray), ``batch`` runs per batch (0: auto, ``make_batches``). Ctrl-C (or
+    SIGTERM) stops the sweep within ~0.1 s whatever the batches' length: finished runs are
+    kept, the rest run on resume; KeyboardInterrupt is raised."""
     rows_dir = out / "rows"
     rows_dir.mkdir(parents=True, exist_ok=True)
-    done = {p.stem for p in rows_dir.glob("*.json")}
+    done = done_ids(rows_dir)
     todo = [j for j in jobs
             if run_id({"scenario": j["scenario"], **j["overrides"]}) not in done]
-    prog = _Progress(len(todo), quiet)
     interrupted = []
+    prog = None
 
     def record(rows: list[dict]) -> None:
         for row in rows:
@@ -349,41 +457,66 @@ def execute(jobs: list[dict], out: Path, *, workers: int | None = None,
             prog.update(row)
 
     try:
+        if not quiet and len(todo) > 1000:
+            sys.stderr.write(f"grouping {len(todo)} runs into batches …\n")
+        nworkers = workers or 1
+        batches = [] if backend == "ray" else make_batches(todo, batch, nworkers)
+        if not quiet and todo:
+            sys.stderr.write(f"running {len(todo)} runs ({len(jobs) - len(todo)} already "
+                             f"done) in {len(batches) or 'Ray'} batches …\n")
+            sys.stderr.flush()
+        prog = _Progress(len(todo), quiet)
         if backend == "ray":
             _execute_ray(todo, batch, address, threads or 1, record)
         else:
-            nworkers = workers or 1
             nthreads = threads or max(1, (os.cpu_count() or 1) // nworkers)
-            if not quiet and len(todo) > 1000:
-                sys.stderr.write(f"grouping {len(todo)} runs into batches …\n")
-            batches = make_batches(todo, batch, nworkers)
             if nworkers == 1 or len(batches) <= 1:
                 for b in batches:
-                    record(run_jobs(b, nthreads, prog.batch(len(b))))
-                    if interrupted:  # Ctrl-C: stop now, keep what finished
+                    record(_interruptible(run_jobs, b, nthreads, prog.batch(len(b))))
+                    if interrupted:  # Ctrl-C inside a batch: stop now, keep what finished
                         break
             else:
                 _execute_pool(batches, nworkers, nthreads, record)
+    except KeyboardInterrupt:
+        interrupted.append("*")
     finally:
-        prog.close()
+        if prog is not None:
+            prog.close()
     if interrupted:
-        raise KeyboardInterrupt(f"{len(interrupted)} runs interrupted")
+        raise KeyboardInterrupt(f"sweep interrupted: {len(load_rows(rows_dir))} runs done "
+                                f"are kept in {rows_dir}; run the same command to resume")
     return len(todo), len(jobs) - len(todo)
+
+
+def _ignore_sigint() -> None:  # pragma: no cover - runs in the pool's workers
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides (and terminates us)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _execute_pool(batches, workers, threads, record) -> None:
     import multiprocessing as mp
     ctx = mp.get_context("spawn")  # no fork of MuJoCo/numba state
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
+    try:
         pending = {pool.submit(run_jobs, b, threads) for b in batches[: 2 * workers]}
         queue = iter(batches[2 * workers:])
         while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             for f in finished:
                 record(f.result())
                 nxt = next(queue, None)
                 if nxt is not None:
                     pending.add(pool.submit(run_jobs, nxt, threads))
+    except BaseException:
+        # Ctrl-C: do not wait for the running batches (they may take minutes)
+        procs = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for pr in procs:
+            pr.terminate()
+        for pr in procs:
+            pr.join(5)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _execute_ray(todo, batch, address, threads, record) -> None:
@@ -413,35 +546,69 @@ def _execute_ray(todo, batch, address, threads, record) -> None:
             ray.shutdown()
 
 
-def summary_plots(rows: list[dict], out: Path, grid_keys: list[str]) -> list[Path]:
-    """Metric against each numeric swept parameter: mean and min–max band over seeds."""
+def _metric_value(row: dict, met: str) -> float:
+    """A row's metric as one number: the worse of the n and e axes."""
+    vals = [row.get(f"{met}.{a}") for a in AXES[:2]]
+    vals = [v for v in vals if isinstance(v, (int, float)) and math.isfinite(v)]
+    return max(vals) if vals else math.nan
+
+
+def summary_plots(rows: list[dict], out: Path, grid_keys: list[str],
+                  sample_keys: list[str] = ()) -> list[Path]:
+    """Every metric of ``PLOT_METRICS`` against each numeric swept parameter, one colour per
+    controller. A grid axis: mean over the seeds (line, when several rows share a value) and
+    min–max band; a sampled field: one dot per random draw (no line: the draws are not a
+    curve). Failed runs are drawn too, as red crosses at the foot of each panel, and the
+    title counts them."""
     from . import figures
     plt = figures.plt
     files = []
     ok = [r for r in rows if r.get("status") == 0]
+    bad = [r for r in rows if r.get("status") != 0]
     out.mkdir(parents=True, exist_ok=True)
-    for key in grid_keys:
+    for key in [*grid_keys, *sample_keys]:
         col = f"param.{key}"
-        xs = [r.get(col) for r in ok]
-        if not xs or not all(isinstance(x, (int, float)) for x in xs):
+        xs = [r.get(col) for r in rows]
+        if not xs or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                             for x in xs):
             continue
-        fig, axes = plt.subplots(len(PLOT_METRICS), 1, figsize=(7, 7), sharex=True, dpi=80)
+        sampled = key in sample_keys
+        fig, axes = plt.subplots(len(PLOT_METRICS), 1, figsize=(7, 1.6 * len(PLOT_METRICS) + 1),
+                                 sharex=True, dpi=figures.DPI)
         for ax, met in zip(axes, PLOT_METRICS):
-            for ctl in sorted({r.get("controller", "?") for r in ok}):
+            for i, ctl in enumerate(sorted({r.get("controller", "?") for r in ok})):
                 sel = [r for r in ok if r.get("controller") == ctl]
+                color = f"C{i}"
+                if sampled:
+                    ax.scatter([r[col] for r in sel], [_metric_value(r, met) for r in sel],
+                               s=12, color=color, label=f"{ctl}: one dot per random draw")
+                    continue
                 px = sorted({r[col] for r in sel})
-                y = [[max(r.get(f"{met}.{a}", math.nan) for a in AXES[:2]) for r in sel
-                      if r[col] == x] for x in px]
-                mean = [np.mean(v) for v in y]
-                ax.plot(px, mean, marker="o", label=f"{ctl} (mean over seeds)")
-                ax.fill_between(px, [min(v) for v in y], [max(v) for v in y], alpha=0.25)
-            ax.set_ylabel(PLOT_LABELS[met])
-            ax.set_yscale("log")
+                y = [[_metric_value(r, met) for r in sel if r[col] == x] for x in px]
+                many = max(len(v) for v in y) > 1
+                ax.plot(px, [np.nanmean(v) if np.isfinite(v).any() else math.nan for v in y],
+                        marker="o", ms=3, color=color,
+                        label=f"{ctl}" + (" (mean over seeds; band: min–max)" if many else ""))
+                if many:
+                    ax.fill_between(px, [np.nanmin(v) if np.isfinite(v).any() else math.nan
+                                         for v in y],
+                                    [np.nanmax(v) if np.isfinite(v).any() else math.nan
+                                     for v in y], color=color, alpha=0.25)
+            if bad:
+                ax.scatter([r[col] for r in bad], [0.03] * len(bad), marker="x", color="red",
+                           s=25, transform=ax.get_xaxis_transform(), clip_on=False,
+                           label="failed run (status ≠ 0)")
+            vals = [_metric_value(r, met) for r in ok]
+            if vals and all(v > 0 for v in vals if math.isfinite(v)) and \
+                    any(math.isfinite(v) for v in vals):
+                ax.set_yscale("log")
+            ax.set_ylabel(PLOT_LABELS[met], fontsize=8)
             ax.grid(alpha=0.3, which="both")
         axes[-1].set_xlabel(key)
-        axes[0].legend(fontsize=8)
-        axes[0].set_title(f"sweep over {key}: {len(ok)} runs")
-        fig.subplots_adjust(left=0.2, right=0.97, top=0.94, bottom=0.08, hspace=0.15)
+        axes[0].legend(fontsize=7, loc="best")
+        axes[0].set_title(f"sweep over {key}: {len(rows)} runs, {len(ok)} ok, "
+                          f"{len(bad)} failed" + (" (random draws)" if sampled else ""))
+        fig.subplots_adjust(left=0.2, right=0.97, top=0.96, bottom=0.05, hspace=0.15)
         files.append(figures._save(fig, out / f"{key.replace('.', '_')}.png"))
     return files
 
@@ -460,10 +627,9 @@ def main(ns) -> int:
         raise ConfigError("--threads", "must be in [0, 256] (0: auto)", ns.threads)
     if ns.backend not in ("local", "ray"):
         raise ConfigError("--backend", "must be local or ray", ns.backend)
-    fixed = {}
-    for item in ns.sets:
-        k, _, v = item.partition("=")
-        fixed[k.strip()] = cfgmod.parse_value(v.strip())
+    if ns.samples < 0 or ns.samples > MAX_RUNS:
+        raise ConfigError("--samples", f"must be in [0, {MAX_RUNS}]", ns.samples)
+    fixed = cfgmod.parse_sets(ns.sets)
     jobs = make_jobs(ns.scenario, grids, seeds, samples, ns.samples, ns.sample_seed, fixed)
     # every swept value must be valid on its own: a misspelt field or an out-of-range value
     # is refused before anything runs (combinations that fail together become failed rows)
@@ -475,7 +641,7 @@ def main(ns) -> int:
         for v in (lo, hi):
             cfgmod.apply_overrides(base, {key: v, **fixed})
     from .output import prepare_out
-    out = prepare_out(ns.out)
+    out = prepare_out(ns.out, replace=False)
     ran, skipped = execute(jobs, out, workers=ns.workers, backend=ns.backend,
                            address=ns.address, quiet=ns.quiet, batch=ns.batch,
                            threads=ns.threads)
@@ -483,7 +649,7 @@ def main(ns) -> int:
     rows = [r for r in load_rows(out / "rows") if r.get("id") in ids]  # this sweep's runs only
     write_table(rows, out / "table.parquet")
     if not ns.no_plots:
-        summary_plots(rows, out / "plots", [k for k, _ in grids] + [k for k, *_ in samples])
+        summary_plots(rows, out / "plots", [k for k, _ in grids], [k for k, *_ in samples])
     failed = sum(r.get("status") != 0 for r in rows)
     if not ns.quiet:
         print(f"{len(rows)} runs in {out / 'table.parquet'} ({ran} ran now, {skipped} already "

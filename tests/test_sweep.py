@@ -176,3 +176,114 @@ def test_batches_mix_durations_and_respect_the_memory_cap(monkeypatch):
         assert sum(BatchRun.rows_bytes(sweep._job_config(j)) for j in b) <= 2 * one \
             or len(b) == 1
     assert len(sweep.make_batches(jobs[:8], 2, workers=1)) == 4
+
+
+# ------------------------------------------------------------------ issue 14
+def test_grid_product_is_capped_before_any_job_is_built():
+    """1001 × 1000 grid points exceed MAX_RUNS: refused from the axes' lengths at once (the
+    old code built every job first: two axes of 100 000 allocated until memory ran out)."""
+    import time
+    grids = [("wind.speed", list(range(1001))), ("current.speed", list(range(1000)))]
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError, match="1e\\+06 runs|1.0e\\+06|runs"):
+        sweep.make_jobs("calm", grids, [0])
+    assert time.perf_counter() - t0 < 0.5
+    assert sweep.count_runs(grids, [0, 1]) == 2_002_000
+    assert sweep.count_runs([("x", [1, 2])], [0], [("y", 0.0, 1.0)], 5) == 10
+
+
+def test_negative_samples_refused(tmp_path, capsys):
+    assert cli.main(["sweep", "--scenario", "calm", "--sample", "wind.speed=0:5",
+                     "--samples", "-5", "--out", str(tmp_path / "s"), "--quiet"]) == 2
+    assert "--samples" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()
+
+
+def test_status_codes_each_have_one_meaning(tmp_path):
+    """A refused configuration and a MuJoCo warning no longer share status 2; the table
+    names each status."""
+    from ftsmc_mj import sim
+    codes = {sim.STATUS_OK, sim.STATUS_BAD_CMD, sim.STATUS_WARNING, sim.STATUS_NONFINITE,
+             sim.STATUS_BOUND, sim.STATUS_INTERRUPTED}
+    assert codes <= set(sweep.STATUS_NAMES)
+    assert sweep.STATUS_REFUSED not in codes and sweep.STATUS_CRASHED not in codes
+    assert len(set(sweep.STATUS_NAMES.values())) == len(sweep.STATUS_NAMES)
+    refused = sweep.run_one({"scenario": "calm", "overrides": {"wind.speed": -1.0, "seed": 0}})
+    assert refused["status"] == sweep.STATUS_REFUSED and refused["status_name"] == "refused"
+    blown = sweep.run_one({"scenario": "paper-4.1",
+                           "overrides": {"gains.K": 2500.0, "duration": 0.1, "seed": 0}})
+    assert blown["status"] == sim.STATUS_BAD_CMD and blown["status_name"] == "bad_command"
+
+
+def test_corrupt_row_file_runs_again_on_resume(tmp_path):
+    """An empty or truncated rows/<id>.json (a crash, a full disk) is not a finished run:
+    resuming runs it again, and the table has every run."""
+    jobs = sweep.make_jobs("calm", [], [0, 1, 2], fixed={"duration": 0.1})
+    out = tmp_path / "sw"
+    sweep.execute(jobs, out, workers=1, batch=1, quiet=True)
+    files = sorted((out / "rows").glob("*.json"))
+    files[0].write_text("")
+    files[1].write_text('{"id": "trunc')
+    ran, skipped = sweep.execute(jobs, out, workers=1, batch=1, quiet=True)
+    assert (ran, skipped) == (2, 1)
+    assert len(sweep.load_rows(out / "rows")) == 3
+
+
+def test_sigint_stops_a_long_batch_within_a_second(tmp_path):
+    """--batch 4 of long runs: one compiled batch call lasts seconds; SIGINT in the middle
+    stops the sweep within ~1 s with exit 130 (it used to be swallowed: exit 0 at the end),
+    and no cut-short run is recorded."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    out = tmp_path / "sw"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    p = subprocess.Popen([sys.executable, "-m", "ftsmc_mj", "sweep", "--scenario", "calm",
+                          "--seeds", "0:4", "--set", "duration=400", "--batch", "4",
+                          "--out", str(out), "--no-plots"], stderr=subprocess.PIPE,
+                         text=True, env=env)
+    buf = ""
+    t0 = time.time()
+    while "running" not in buf and time.time() - t0 < 120:
+        ch = p.stderr.read(1)
+        if not ch:
+            break
+        buf += ch
+    time.sleep(3.0)  # well inside the first compiled call (≥ 1e6 hull-steps, seconds)
+    assert p.poll() is None, buf
+    t_sig = time.time()
+    p.send_signal(signal.SIGINT)
+    _, rest = p.communicate(timeout=60)
+    dt = time.time() - t_sig
+    assert p.returncode == 130, buf + rest
+    assert dt < 1.5, dt
+    assert "resume" in rest
+    assert sweep.load_rows(out / "rows") == []
+
+
+def test_sweep_plots_show_failures_samples_and_every_metric(tmp_path, monkeypatch):
+    from ftsmc_mj import figures
+    made = []
+    monkeypatch.setattr(figures, "_save", lambda fig, path, fmt="png": made.append(fig) or path)
+    rows = []
+    for i, x in enumerate([1.0, 2.0, 3.0, 4.0]):
+        r = {"id": str(i), "status": 0 if i != 2 else 1, "controller": "ftsmc",
+             "param.wind.speed": x, "param.current.speed": 0.1 * i}
+        for met in sweep.PLOT_METRICS:
+            for a in sweep.AXES:
+                r[f"{met}.{a}"] = 1.0 + i
+        rows.append(r)
+    sweep.summary_plots(rows, tmp_path, ["wind.speed"], ["current.speed"])
+    assert len(made) == 2
+    grid_fig, sample_fig = made
+    assert len(grid_fig.axes) == len(sweep.PLOT_METRICS)
+    assert "1 failed" in grid_fig.axes[0].get_title() and "4 runs" in grid_fig.axes[0].get_title()
+    for fig in made:
+        for ax in fig.axes:
+            labels = [c.get_label() for c in ax.collections]
+            assert any("failed" in lab for lab in labels)
+    for ax in sample_fig.axes:  # random draws: dots, no line joining them
+        assert not [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 1]
+        assert any("random draw" in c.get_label() for c in ax.collections)
