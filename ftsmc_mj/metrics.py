@@ -102,10 +102,11 @@ def compute(result) -> dict:
         return out
     acc = result.extra.get("acc")
     every_step = acc is not None and result.complete
-    late = t >= 0.5 * cfg.duration
-    n_late = int(late.sum())
-    if not n_late:
-        late = np.ones(n, bool)  # computed on every row, then reported as null below
+    # "after the transient": t ≥ duration / 2, a suffix of the rows (t increases), taken as a
+    # slice (a view: no copy of a long run's arrays)
+    i0 = int(np.searchsorted(t, 0.5 * cfg.duration, side="left"))
+    n_late = n - i0
+    late = slice(i0, None) if n_late else slice(None)  # none: all rows, reported null below
     out["settling_tol"] = list(SETTLE_TOL)
     if every_step:
         out.update(from_accumulators(acc, result.extra["h"]))
@@ -129,9 +130,8 @@ def compute(result) -> dict:
     out["chatter_f_cut_hz"] = F_CHATTER
     out["settling_bounds"] = result.extra.get("settling_bounds", {})
     if result.controller == "ftsmc":
-        sw = switching_part(result)
         rms_tau = np.sqrt(np.mean(result.tau_cmd[late] ** 2, axis=0))
-        rms_sw = np.sqrt(np.mean(sw[late] ** 2, axis=0))
+        rms_sw = np.sqrt(np.mean(_switching_squares(result, late), axis=0))
         out["switching_share_of_tau"] = np.where(rms_tau > 0, rms_sw / rms_tau, 0.0).tolist()
     if not out["steps_after_transient"]:
         for key in (*LATE_KEYS, "chatter_hf_share", "switching_share_of_tau"):
@@ -140,7 +140,19 @@ def compute(result) -> dict:
     return out
 
 
-def switching_part(result) -> np.ndarray:
+def _switching_squares(result, rows: slice, chunk: int = 1 << 16) -> np.ndarray:
+    """``switching_part(result)[rows] ** 2``, computed a chunk at a time (a long run's
+    temporaries would otherwise be ~15 copies of a channel)."""
+    n = len(range(*rows.indices(len(result.t))))
+    start = rows.indices(len(result.t))[0]
+    out = np.empty((n, 3))
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        out[a:b] = switching_part(result, slice(start + a, start + b)) ** 2
+    return out
+
+
+def switching_part(result, rows: slice = slice(None)) -> np.ndarray:
     """The part of ν̂ (body frame) that the observer's (β + F(x)) sgn(S) terms put there.
 
     ν̂_r contains −D̂ = … + (β + |f(x)|) ⊙ sgn(S) (eq. 12, 23); mapped by g⁻¹ = M R(ψ)ᵀ.
@@ -151,12 +163,12 @@ def switching_part(result) -> np.ndarray:
     Minv = np.linalg.inv(M)
     D = cfg.vessel.D_array
     beta = np.array(cfg.ftsmc.beta)
-    psi = result.eta[:, 2]
+    psi = result.eta[rows, 2]
     c, s = np.cos(psi), np.sin(psi)
-    nu = result.nu
+    nu = result.nu[rows]
     body = -(Minv @ (D @ nu.T)).T          # −M⁻¹Dν, body frame; f = R(ψ)·this
     f = np.c_[c * body[:, 0] - s * body[:, 1], s * body[:, 0] + c * body[:, 1], body[:, 2]]
-    sw_ned = (beta + np.abs(f)) * np.sign(result.S)
+    sw_ned = (beta + np.abs(f)) * np.sign(result.S[rows])
     sw_body = np.c_[c * sw_ned[:, 0] + s * sw_ned[:, 1], -s * sw_ned[:, 0] + c * sw_ned[:, 1],
                     sw_ned[:, 2]]
     return (M @ sw_body.T).T
