@@ -529,6 +529,9 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         print("error: out of memory; shorten the run or raise --record-every", file=sys.stderr)
         return 2
+    except RecursionError:  # e.g. --set x=[[[[…]]]] 5 000 deep (TOML parsing recurses)
+        print("error: a value nests arrays or tables too deeply", file=sys.stderr)
+        return 2
     except KeyboardInterrupt as exc:
         print(f"error: {exc or 'interrupted'}", file=sys.stderr)
         if ns.cmd == "sweep":

@@ -308,3 +308,52 @@ def test_figure_formats(tmp_path):
     names = sorted(p.name for p in (out / "figures").iterdir())
     assert names and all(n.endswith(".svg") for n in names)
     assert (out / "figures" / "fig5_control_input.svg").read_text().lstrip().startswith("<?xml")
+
+
+def test_deeply_nested_set_value_is_exit_2(tmp_path, capsys):
+    code = cli.main(["run", "--set", "eta0=" + "[" * 5000 + "]" * 5000, "--out",
+                     str(tmp_path / "x"), "--quiet"])
+    assert code == 2 and "deeply" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_full_disk_during_a_sweep_is_exit_2(tmp_path, capsys, monkeypatch):
+    from ftsmc_mj import sweep
+
+    def full(*a, **k):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(sweep, "_write_row", full)
+    code = cli.main(["sweep", "--scenario", "calm", "--set", "duration=0.05", "--batch", "1",
+                     "--out", str(tmp_path / "s"), "--quiet"])
+    assert code == 2 and "No space left" in capsys.readouterr().err
+
+
+def test_single_run_figures_show_limits_and_a_readable_s2(monkeypatch, tmp_path):
+    """Fig. 5 of a saturated run draws τ_min/τ_max; S2 (one spike of ~1e2 at t = 0, then
+    ~1e-6) is on a symmetric-log axis; the trajectory has a distance-from-path panel."""
+    from ftsmc_mj import figures
+    made = {}
+
+    def capture(fig, path, fmt="png"):
+        made[Path(path).name] = fig
+        return Path(path)
+    monkeypatch.setattr(figures, "_save", capture)
+    res = sim.run(config.scenario("paper-4.2", duration=1.0))
+    figures.run_figures(res, tmp_path)
+    tau = made["fig5_control_input.png"]
+    sat = res.config.saturation
+    for i, ax in enumerate(tau.axes):
+        ys = {ln.get_ydata()[0] for ln in ax.get_lines() if ln.get_linestyle() == ":"}
+        assert ys == {sat.tau_min[i], sat.tau_max[i]}, ys
+    assert all(ax.get_yscale() == "symlog" for ax in made["fig4_sliding_mode.png"].axes)
+    traj = made["trajectory.png"].axes
+    assert len(traj) == 2 and "distance" in traj[1].get_ylabel()
+    assert figures.DPI >= 100
+
+
+def test_compare_says_where_it_wrote(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    assert cli.main(["compare", "--scenario", "calm", "--duration", "0.2", "--out", str(out),
+                     "--no-rrd", "--no-figures"]) == 0
+    text = capsys.readouterr().out
+    assert f"wrote {out}" in text and "metrics.md" in text
