@@ -473,6 +473,7 @@ def execute(jobs: list[dict], out: Path, *, workers: int | None = None,
             if nworkers == 1 or len(batches) <= 1:
                 for b in batches:
                     record(_interruptible(run_jobs, b, nthreads, prog.batch(len(b))))
+                    _quiet_mujoco()  # the messages are in the rows: do not accumulate them
                     if interrupted:  # Ctrl-C inside a batch: stop now, keep what finished
                         break
             else:
@@ -491,6 +492,14 @@ def execute(jobs: list[dict], out: Path, *, workers: int | None = None,
 def _ignore_sigint() -> None:  # pragma: no cover - runs in the pool's workers
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides (and terminates us)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _quiet_mujoco()
+
+
+def _quiet_mujoco() -> None:
+    """MuJoCo's warnings are in each row's ``reason`` (``data.warning``): keep them out of
+    ``MUJOCO_LOG.TXT`` in the working directory (``output.capture_mujoco_warnings``)."""
+    from .mjlog import capture_mujoco_warnings
+    capture_mujoco_warnings().clear()
 
 
 def _execute_pool(batches, workers, threads, record) -> None:
@@ -642,6 +651,7 @@ def main(ns) -> int:
             cfgmod.apply_overrides(base, {key: v, **fixed})
     from .output import prepare_out
     out = prepare_out(ns.out, replace=False)
+    _quiet_mujoco()
     ran, skipped = execute(jobs, out, workers=ns.workers, backend=ns.backend,
                            address=ns.address, quiet=ns.quiet, batch=ns.batch,
                            threads=ns.threads)
