@@ -27,7 +27,7 @@ DURATION = 2513.27
 WRAP = r"""
 import json, resource, subprocess, sys, time
 t = time.perf_counter()
-code = subprocess.run(sys.argv[1:]).returncode
+code = subprocess.run(sys.argv[1:], stderr=subprocess.DEVNULL).returncode
 wall = time.perf_counter() - t
 print(json.dumps({"wall": wall, "peak_mb": resource.getrusage(resource.RUSAGE_CHILDREN)
                   .ru_maxrss / 1024, "code": code}))
@@ -61,7 +61,7 @@ def _wrapped(argv: list[str]) -> dict:
 def main(repeats: int = 3) -> None:
     env_py = sys.executable
     with tempfile.TemporaryDirectory() as d:
-        cli = [env_py, "-m", "ftsmc_mj", "run", "--set", f"duration={DURATION}", "--quiet"]
+        cli = [env_py, "-m", "ftsmc_mj", "run", "--set", f"duration={DURATION}"]
         _wrapped([*cli, "--out", os.path.join(d, "warm"), "--set", "duration=1"])  # compile
         bare, runs = [], []
         for i in range(repeats):

@@ -276,6 +276,7 @@ class Progress:
         self.bar = None
         if not quiet:
             from tqdm import tqdm
+            tqdm.monitor_interval = 0  # no monitor thread: write_run forks only thread-free
             tty = sys.stderr.isatty()
             self.bar = tqdm(total=round(total_s, 9), desc=label or "simulating", unit=" s",
                             file=sys.stderr, delay=1.0, mininterval=0.2 if tty else 5.0,

@@ -348,27 +348,49 @@ def write_run(folder: Path | str, result, *, rrd: bool = True, figs: bool = True
     if figs and not draw:
         notes.append(f"figures skipped: the run recorded {len(result.t)} row(s); a figure "
                      "needs at least 2")
-    # Figures are drawn by two processes (a fork drawing every other one, made before any
-    # other thread exists) while rerun encodes the recording in its own threads.
+    # The figures are drawn by a forked child (made before any other thread exists) while
+    # this process encodes the recording: the two peaks (matplotlib's and rerun's buffers)
+    # then fall in different processes (a full lap: ~390 MB instead of ~450 MB in one).
     child = _fork_figures(result, folder / "figures", fmt) if draw else None
-    writer = None
-    if rrd:
-        writer = threading.Thread(target=recording.write_rrd, args=(result, folder / "run.rrd"))
-        writer.start()
     try:
-        if draw:
-            figures.run_figures(result, folder / "figures", part=(0, 2) if child else None,
-                                fmt=fmt)
+        if rrd:
+            write_rrd(result, folder / "run.rrd")
     finally:
-        if writer is not None:
-            writer.join()
-        if child and os.waitpid(child, 0)[1] != 0:
-            figures.run_figures(result, folder / "figures", part=(1, 2), fmt=fmt)
+        failed = child is not None and os.waitpid(child, 0)[1] != 0
+    if draw and (child is None or failed):
+        figures.run_figures(result, folder / "figures", fmt=fmt)
     return notes
 
 
+class _Flushing:
+    """A rerun stream that writes each ``send_columns`` out at once: rerun otherwise holds
+    every chunk until the stream closes (a full lap's 11 series: 117 → 63 MB peak,
+    measured)."""
+
+    def __init__(self, rec) -> None:
+        self._rec = rec
+
+    def send_columns(self, *args, **kwargs) -> None:
+        self._rec.send_columns(*args, **kwargs)
+        self._rec.flush()
+
+    def __getattr__(self, name: str):
+        return getattr(self._rec, name)
+
+
+def write_rrd(result, path: Path | str) -> None:
+    """``recording.write_rrd`` (the same recording id, blueprint and entities), flushing
+    after each entity's columns."""
+    import rerun as rr
+    cfg = result.config
+    rid = f"{cfg.scenario}-{result.controller}-seed{cfg.seed}"
+    with rr.RecordingStream("ftsmc_mj", recording_id=rid, send_properties=False) as rec:
+        rec.save(str(path), default_blueprint=recording.blueprint())
+        recording.log_result(_Flushing(rec), result)
+
+
 def _fork_figures(result, folder: Path, fmt: str) -> int | None:
-    """Fork a child that draws the odd-numbered figures; its pid, or None (no fork here)."""
+    """Fork a child that draws the run's figures; its pid, or None (no fork here)."""
     if not hasattr(os, "fork") or threading.active_count() > 1:
         return None
     folder.mkdir(parents=True, exist_ok=True)
@@ -377,7 +399,7 @@ def _fork_figures(result, folder: Path, fmt: str) -> int | None:
         code = 1
         try:
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides
-            figures.run_figures(result, folder, part=(1, 2), fmt=fmt)
+            figures.run_figures(result, folder, fmt=fmt)
             code = 0
         finally:
             os._exit(code)

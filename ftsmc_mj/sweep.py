@@ -372,6 +372,7 @@ class _Progress:
         self.bar = None
         if not quiet and total:
             from tqdm import tqdm
+            tqdm.monitor_interval = 0  # no extra thread
             self.bar = tqdm(total=total, unit="run", desc="sweep", file=sys.stderr,
                             mininterval=0.5 if sys.stderr.isatty() else 5.0,
                             dynamic_ncols=True)

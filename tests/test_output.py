@@ -166,12 +166,12 @@ def test_sigint_while_writing_finishes_the_completed_run(tmp_path, monkeypatch, 
     """Ctrl-C arrives while the files of a completed run are written: they are all written
     (status 0), and the exit code says it was interrupted."""
     from ftsmc_mj import recording
-    real = recording.write_rrd
+    real = recording.log_result
 
     def rrd_then_sigint(*a, **k):
         os.kill(os.getpid(), signal.SIGINT)
         return real(*a, **k)
-    monkeypatch.setattr(recording, "write_rrd", rrd_then_sigint)
+    monkeypatch.setattr(recording, "log_result", rrd_then_sigint)
     out = tmp_path / "o"
     code = cli.main(["run", "--scenario", "calm", "--duration", "0.3", "--out", str(out),
                      "--quiet", "--no-figures"])
