@@ -357,3 +357,29 @@ def test_compare_says_where_it_wrote(tmp_path, capsys):
                      "--no-rrd", "--no-figures"]) == 0
     text = capsys.readouterr().out
     assert f"wrote {out}" in text and "metrics.md" in text
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # 0.3 s runs: 0/0 ratios in the table
+def test_reproduce_keeps_each_runs_config_and_metrics(tmp_path, monkeypatch):
+    """Every figure and number of reproduce traces back to its run: runs/CASE-CTL-MODEL/
+    holds the exact config.toml (round trip) and metrics.json of each of the 12 runs."""
+    from ftsmc_mj import reproduce
+
+    def short_runs(quiet):
+        return {(case, c, m): sim.run(config.scenario(f"paper-{case}", controller=c,
+                                                      duration=0.3, **{"plant.model": m}))
+                for case in ("4.1", "4.2") for m in reproduce.MODELS
+                for c in ("ftsmc", "dobsmc")}
+    monkeypatch.setattr(reproduce, "_runs", short_runs)
+    out = tmp_path / "paper"
+    assert reproduce.reproduce(out, None, quiet=True) == 0
+    dirs = sorted(p.name for p in (out / "runs").iterdir())
+    assert len(dirs) == 12 and "4.2-dobsmc-physical" in dirs
+    d = out / "runs" / "4.2-dobsmc-physical"
+    cfg = config.load_toml(d / "config.toml")
+    assert cfg == config.scenario("paper-4.2", controller="dobsmc", duration=0.3,
+                                  **{"plant.model": "physical"})
+    m = json.loads((d / "metrics.json").read_text())
+    assert m["controller"] == "dobsmc" and m["steps"] == 300
+    assert (out / "reproduction.md").exists() and (out / "figures").is_dir()
+    _no_staging(tmp_path)
