@@ -375,7 +375,9 @@ def cmd_run(ns) -> int:
         n0 = len(log)
         warm_up(cfg, ns.quiet)
         del log[n0:]
+        pre = output.preload_writers()
         res = _simulate(cfg, ns.quiet, stream_dir=stage if stream else None)
+        pre.join()
         notes: list[str] = []
 
         def write() -> None:
@@ -419,7 +421,7 @@ COMPARED = ("ftsmc", "dobsmc")
 def cmd_compare(ns) -> int:
     import shutil
 
-    from . import figures, output, sim
+    from . import output, sim
     from .metrics import compute
     cfgs = {c: resolve_config(ns, controller=c) for c in COMPARED}
     name = cfgs["ftsmc"].scenario
@@ -435,6 +437,7 @@ def cmd_compare(ns) -> int:
         n0 = len(log)
         warm_up(cfgs["ftsmc"], ns.quiet)
         del log[n0:]
+        pre = output.preload_writers()
         for c, cfg in cfgs.items():
             res = _simulate(cfg, ns.quiet, label=c, stream_dir=stage / c if stream else None)
             results[c] = res
@@ -444,9 +447,11 @@ def cmd_compare(ns) -> int:
             if res.status != sim.STATUS_OK:
                 print(f"error: {c} stopped early: {res.message}", file=sys.stderr)
                 code = 3
+        pre.join()
 
         def write() -> None:
             nonlocal table
+            from . import figures
             for c, res in results.items():
                 output.write_run(stage / c, res, rrd=not ns.no_rrd, figs=not ns.no_figures,
                                  fmt=ns.figure_format, log=log[n0:])

@@ -42,7 +42,6 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from . import figures, recording
 from ._cache import version
 from .config import save_toml
 from .metrics import compute
@@ -336,6 +335,7 @@ def write_run(folder: Path | str, result, *, rrd: bool = True, figs: bool = True
     """Write the run's files into ``folder`` (a staging folder: ``publishing`` swaps it in).
 
     Returns notes for the user (figures skipped and why)."""
+    from . import figures
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     notes = []
@@ -362,6 +362,16 @@ def write_run(folder: Path | str, result, *, rrd: bool = True, figs: bool = True
     return notes
 
 
+def preload_writers() -> threading.Thread:
+    """Import the writers (matplotlib, rerun: ~1 s) in a thread while a run simulates (its
+    compiled loop releases the GIL); join it before ``write_run`` (which forks)."""
+    def load() -> None:
+        from . import figures, recording  # noqa: F401
+    th = threading.Thread(target=load, name="preload-writers", daemon=True)
+    th.start()
+    return th
+
+
 class _Flushing:
     """A rerun stream that writes each ``send_columns`` out at once: rerun otherwise holds
     every chunk until the stream closes (a full lap's 11 series: 117 → 63 MB peak,
@@ -382,6 +392,8 @@ def write_rrd(result, path: Path | str) -> None:
     """``recording.write_rrd`` (the same recording id, blueprint and entities), flushing
     after each entity's columns."""
     import rerun as rr
+
+    from . import recording
     cfg = result.config
     rid = f"{cfg.scenario}-{result.controller}-seed{cfg.seed}"
     with rr.RecordingStream("ftsmc_mj", recording_id=rid, send_properties=False) as rec:
@@ -391,6 +403,7 @@ def write_rrd(result, path: Path | str) -> None:
 
 def _fork_figures(result, folder: Path, fmt: str) -> int | None:
     """Fork a child that draws the run's figures; its pid, or None (no fork here)."""
+    from . import figures
     if not hasattr(os, "fork") or threading.active_count() > 1:
         return None
     folder.mkdir(parents=True, exist_ok=True)
