@@ -401,12 +401,21 @@ def write_rrd(result, path: Path | str) -> None:
         recording.log_result(_Flushing(rec), result)
 
 
+def _trim_heap() -> None:
+    """Give freed heap memory back to the OS (glibc ``malloc_trim``; no-op elsewhere)."""
+    try:
+        ctypes.CDLL(None).malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+
+
 def _fork_figures(result, folder: Path, fmt: str) -> int | None:
     """Fork a child that draws the run's figures; its pid, or None (no fork here)."""
     from . import figures
     if not hasattr(os, "fork") or threading.active_count() > 1:
         return None
     folder.mkdir(parents=True, exist_ok=True)
+    _trim_heap()  # the child inherits (and counts) every resident page of this process
     pid = os.fork()
     if pid == 0:  # pragma: no cover - runs in the child
         code = 1

@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from . import config as cfgmod
+from . import sim
 from .validation import ConfigError, check_choice
 
 AXES = ("n", "e", "psi")
@@ -55,9 +56,10 @@ AXES = ("n", "e", "psi")
 #: meaning; ``status_name`` in the table spells it)
 STATUS_REFUSED = 10   # the configuration was refused (ConfigError): nothing ran
 STATUS_CRASHED = 11   # the run raised an exception (a bug or a resource): see ``reason``
-STATUS_NAMES = {0: "ok", 1: "bad_command", 2: "mujoco_warning", 3: "nonfinite",
-                4: "out_of_bounds", -1: "interrupted", STATUS_REFUSED: "refused",
-                STATUS_CRASHED: "crashed"}
+STATUS_NAMES = {sim.STATUS_OK: "ok", sim.STATUS_BAD_CMD: "bad_command",
+                sim.STATUS_WARNING: "mujoco_warning", sim.STATUS_NONFINITE: "nonfinite",
+                sim.STATUS_BOUND: "out_of_bounds", sim.STATUS_INTERRUPTED: "interrupted",
+                STATUS_REFUSED: "refused", STATUS_CRASHED: "crashed"}
 #: at most this many runs in one sweep (checked from the axes' lengths before any job is
 #: built: two axes of 100 000 points would otherwise allocate 10¹⁰ jobs)
 MAX_RUNS = 1_000_000
@@ -210,7 +212,6 @@ def _failed(row: dict, status: int, reason: str) -> None:
 
 def run_one(job: dict) -> dict:
     """Run one job alone; never raises: failures come back as a row with status and reason."""
-    from . import sim
     t0 = time.perf_counter()
     row = _new_row(job)
     try:
@@ -451,7 +452,7 @@ def execute(jobs: list[dict], out: Path, *, workers: int | None = None,
 
     def record(rows: list[dict]) -> None:
         for row in rows:
-            if row.get("status") == -1:  # cut short by Ctrl-C: not done, runs again on resume
+            if row.get("status") == sim.STATUS_INTERRUPTED:  # not done: runs again on resume
                 interrupted.append(row["id"])
                 continue
             _write_row(rows_dir, row)
