@@ -1,16 +1,31 @@
-"""Rerun recordings of a run: observer and sliding-surface signals, control, environment, 3D.
+"""Rerun recordings of a run: tracking, sliding surfaces, observer, control, environment, 3D.
 
-Everything is sent in columns (``send_columns``), one call per entity for the whole run, never
-one call per value; static metadata (series names and colours, the hull, the reference path)
-is logged once. Timelines: ``sim_time`` (duration, s) and ``step`` (sequence, control step k).
+One writer (``RunWriter``) serves the headless ``run.rrd`` (``write_rrd``/``log_result``: the
+whole result as one block) and the live viewer's ``--rrd`` (a block about every second,
+under ``run<i>/`` per run). Everything is sent in columns (``send_columns``), one call per
+entity per block, never one call per value; static metadata (series names and colours, the
+hull, the reference path) is logged once per run.
+
+Timelines: ``sim_time`` (duration, s; the blueprint opens on it) and ``step`` (sequence,
+control step k); the viewer adds ``session_time`` (wall s since it started).
+
+Decimation. A block of at most ``FULL_ROWS`` rows is logged row by row. A longer one is cut
+into buckets of ``rrd_stride`` rows (1/``MAX_RATE_HZ`` of simulated time each) and each
+bucket logs two rows: the per-column minimum at the bucket's first time and the maximum at
+its middle time. A sign term switching every control step then draws its true band
+[min, max] instead of the false slow wave of strided samples.
 
 Entities (each a vector of 3 named series, NED or body frame as in ``sim``):
-``observer/D_hat``, ``observer/D_true``, ``observer/D_tilde`` (m/s², rad/s²),
-``observer/S`` (m/s, rad/s); ``surface/S1`` (m, rad), ``surface/S2`` (m/s, rad/s);
-``control/tau_cmd``, ``control/tau`` and, when saturated, the limits ``control/tau_max`` and
-``control/tau_min`` as constant series (N, N, N·m); ``env/w`` (N, N, N·m); ``tracking/eta``,
-``tracking/eta_d``. 3D (NED, z down): ``world/vessel`` (pose) with ``world/vessel/hull``,
-``world/path`` (travelled), ``world/reference/path`` and ``world/reference/pose``.
+``tracking/eta``, ``tracking/eta_d`` (m, m, rad); ``surface/S1`` (m, rad), ``surface/S2``
+(m/s, rad/s); ``observer/D_hat``, ``observer/D_true``, ``observer/D_tilde`` (m/s², rad/s²),
+``observer/S`` (m/s, rad/s); ``control/tau_cmd``, ``control/tau`` and, when saturated, the
+limits ``control/tau_max`` and ``control/tau_min`` as constant series (N, N, N·m); ``env/w``
+(N, N, N·m); and, so that no plot mixes N with N·m, ``limit/tau``, ``limit/tau_cmd`` and
+``limit/w_env``: the same divided by the eq. 38 limit of their axis and sign (τ_max for
+≥ 0, −τ_min below; dimensionless, ±1 = the limit). 3D (NED, z down): ``world/vessel``
+(pose) with ``world/vessel/hull``, ``world/reference/path`` (static, from
+``reference.path_points``), ``world/reference/pose``, and the travelled path as segments
+``world/path/<j>``, each logged at the time of its last point, so the path grows with time.
 """
 
 from __future__ import annotations
@@ -21,6 +36,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from . import reference, sim
 from .hydro import wrap_angle
 
 AXES_NED = ("n", "e", "ψ")
@@ -41,8 +57,32 @@ SERIES = {
     "tracking/eta": ("eta", AXES_NED),
     "tracking/eta_d": ("eta_d", AXES_NED),
 }
+#: entity path → body-frame channel shown as a fraction of its τ limit
+LIMIT_SERIES = {"limit/tau": "tau", "limit/tau_cmd": "tau_cmd", "limit/w_env": "w_env"}
 MAX_PATH_POINTS = 5000
+PATH_SEGMENTS = 100
 MAX_RATE_HZ = 100.0
+FULL_ROWS = 20_000
+
+
+def yaw_quaternion(psi: np.ndarray | float, *, scalar_first: bool = False) -> np.ndarray:
+    """Rotation by ψ about +z (NED down; body → NED) as unit quaternions, (…, 4).
+
+    ``scalar_first=False``: rerun's (x, y, z, w); True: viser's (w, x, y, z). The one
+    quaternion helper of the package."""
+    psi = np.asarray(psi, float)
+    q = np.zeros(psi.shape + (4,))
+    s, c = np.sin(psi / 2), np.cos(psi / 2)
+    if scalar_first:
+        q[..., 0], q[..., 3] = c, s
+    else:
+        q[..., 2], q[..., 3] = s, c
+    return q
+
+
+def quat_xyzw(psi: np.ndarray) -> np.ndarray:
+    """``yaw_quaternion(psi)`` (rerun's x, y, z, w order)."""
+    return yaw_quaternion(psi)
 
 
 def channel(result, name: str) -> np.ndarray:
@@ -50,14 +90,6 @@ def channel(result, name: str) -> np.ndarray:
     if name == "D_tilde":
         return result.D_hat - result.D_true
     return getattr(result, name)
-
-
-def quat_xyzw(psi: np.ndarray) -> np.ndarray:
-    """Rotation about +z (down) by ψ, as rerun's x, y, z, w quaternions."""
-    q = np.zeros((len(psi), 4))
-    q[:, 2] = np.sin(psi / 2)
-    q[:, 3] = np.cos(psi / 2)
-    return q
 
 
 def hull_outline(length: float, beam: float) -> np.ndarray:
@@ -68,91 +100,209 @@ def hull_outline(length: float, beam: float) -> np.ndarray:
     return np.array([[x, y, 0.0] for x, y in pts])
 
 
-def blueprint() -> rrb.Blueprint:
-    """A 3D view beside the time series."""
+def blueprint(prefix: str = "") -> rrb.Blueprint:
+    """The 3D view beside tracking (η against y_d), surfaces, observer and the body-frame
+    forces as fractions of their limits; the time panel opens on ``sim_time``."""
+    p = f"/{prefix.strip('/')}" if prefix.strip("/") else ""
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="vessel (NED)"),
+            rrb.Spatial3DView(origin=f"{p}/world", name="vessel (NED)"),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="/surface", name="sliding surfaces"),
-                rrb.TimeSeriesView(origin="/observer", name="observer"),
-                rrb.TimeSeriesView(origin="/control", name="control"),
-                rrb.TimeSeriesView(origin="/env", name="environment"),
+                rrb.TimeSeriesView(origin=f"{p}/tracking", name="tracking: η and η_d"),
+                rrb.TimeSeriesView(origin=f"{p}/surface", name="sliding surfaces S1, S2"),
+                rrb.TimeSeriesView(origin=f"{p}/observer", name="observer"),
+                rrb.TimeSeriesView(origin=f"{p}/limit",
+                                   name="τ, ν̂, w_env / τ limit (±1 = eq. 38)"),
             ),
             column_shares=[1, 1],
         ),
+        rrb.TimePanel(timeline="sim_time"),
         collapse_panels=True,
     )
 
 
 def rrd_stride(result, max_rate: float = MAX_RATE_HZ) -> int:
-    """Keep every ``stride``-th recorded row so the file holds at most ``max_rate`` rows/s.
+    """Rows per min/max bucket of a result's recording: 1 (every row) when it has at most
+    ``FULL_ROWS`` rows, else the rows in 1/``max_rate`` s of simulated time (≥ 2)."""
+    cfg = result.config
+    n = len(result.t) if hasattr(result, "data") else cfg.n_steps // cfg.record_stride
+    if max_rate == float("inf") or n <= FULL_ROWS:
+        return 1
+    dt = cfg.control_period * cfg.record_stride
+    return max(2, int(round(1.0 / (dt * max_rate))))
 
-    The stride is odd (1, 3, 5, … 11 for a 1 kHz run): the sgn terms switch every control
-    step once the observer has converged, and an even stride would always sample the same
-    sign, showing a steady force that does not exist. With an odd stride the switching shows
-    as switching (aliased to the file's rate). ``results.npz`` has every recorded row."""
-    dt = result.config.control_period * result.config.record_stride
-    k = max(1, int(round(1.0 / (dt * max_rate))))
-    return k if k % 2 == 1 else k + 1
+
+def minmax_decimate(t: np.ndarray, v: np.ndarray, bucket: int) -> tuple[np.ndarray, np.ndarray]:
+    """(times, values) with two rows per bucket of ``bucket`` rows: the per-column minimum at
+    the bucket's first time, the maximum at its middle time (NaN-aware; a partial last bucket
+    counts). ``bucket`` = 1 returns the input."""
+    if bucket <= 1 or len(t) == 0:
+        return t, v
+    n = len(t)
+    starts = np.arange(0, n, bucket)
+    mids = np.minimum(starts + bucket // 2, n - 1)
+    lo = np.fmin.reduceat(v, starts, axis=0)   # fmin/fmax skip NaN (all-NaN stays NaN)
+    hi = np.fmax.reduceat(v, starts, axis=0)
+    tt = np.empty(2 * len(starts))
+    tt[0::2], tt[1::2] = t[starts], t[mids]
+    vv = np.empty((2 * len(starts),) + v.shape[1:])
+    vv[0::2], vv[1::2] = lo, hi
+    return tt, vv
+
+
+def limit_fraction(values: np.ndarray, cfg) -> np.ndarray:
+    """Body-frame [X, Y, N] divided by the eq. 38 limit of its axis and sign: τ_max for
+    values ≥ 0, −τ_min for negative ones (dimensionless; ±1 = the limit)."""
+    hi = np.asarray(cfg.saturation.tau_max, float)
+    lo = -np.asarray(cfg.saturation.tau_min, float)
+    return np.where(values >= 0, values / hi, values / lo)
+
+
+class RunWriter:
+    """Logs one run's rows (``sim.COL`` layout, (N, ``sim.N_COLS``)) to a recording stream.
+
+    Args:
+        rec: the stream. cfg: the run's configuration. prefix: entity prefix (``run3``).
+        bucket: rows per min/max bucket (1: every row). session_t0: with a wall clock start,
+            rows also get a ``session_time`` (``add(..., wall=...)``).
+        channels: the channels the rows hold (others are not logged).
+    """
+
+    def __init__(self, rec: rr.RecordingStream, cfg, prefix: str = "", bucket: int = 1,
+                 channels: tuple[str, ...] = sim.CHANNELS, controller: str = "",
+                 info: str = "") -> None:
+        self.rec, self.cfg, self.bucket = rec, cfg, max(1, int(bucket))
+        self.p = f"{prefix.strip('/')}/" if prefix.strip("/") else ""
+        self.channels = set(channels)
+        self.series = {path: (name, axes) for path, (name, axes) in SERIES.items()
+                       if (name == "D_tilde" and {"D_hat", "D_true"} <= self.channels)
+                       or name in self.channels}
+        self.limits = {path: ch for path, ch in LIMIT_SERIES.items() if ch in self.channels}
+        self.rows_written = 0
+        self._segment = 0
+        self._path_last: np.ndarray | None = None
+        self._begin(controller or cfg.controller, info)
+
+    def _begin(self, controller: str, info: str) -> None:
+        rec, p, cfg = self.rec, self.p, self.cfg
+        text = info or (f"{cfg.scenario} / {controller}, control period "
+                        f"{cfg.control_period:g} s")
+        rec.log(f"{p}info", rr.TextDocument(text, media_type="text/markdown"), static=True)
+        for path, (name, axes) in self.series.items():
+            rec.log(p + path, rr.SeriesLines(names=[f"{name}[{a}]" for a in axes],
+                                             colors=COLORS), static=True)
+        for path, ch in self.limits.items():
+            rec.log(p + path, rr.SeriesLines(names=[f"{ch}[{a}]/limit" for a in AXES_BODY],
+                                             colors=COLORS), static=True)
+        if cfg.saturation.enabled:
+            for path in ("control/tau_max", "control/tau_min"):
+                rec.log(p + path, rr.SeriesLines(
+                    names=[f"{path.split('/')[1]}[{a}]" for a in AXES_BODY], colors=COLORS,
+                    widths=[0.5] * 3), static=True)
+        rec.log(f"{p}world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
+        outline = hull_outline(cfg.vessel.length, cfg.vessel.beam)
+        rec.log(f"{p}world/vessel/hull", rr.LineStrips3D([outline], colors=[[200, 60, 40]]),
+                static=True)
+        rec.log(f"{p}world/reference/pose/hull",
+                rr.LineStrips3D([outline], colors=[[120, 120, 120]]), static=True)
+        rec.log(f"{p}world/reference/path",
+                rr.LineStrips3D([reference.path_points(cfg.reference, 361)],
+                                colors=[[90, 90, 200]]), static=True)
+
+    def add(self, rows: np.ndarray, wall: np.ndarray | None = None,
+            path_segments: int = 1) -> None:
+        """Log a block of rows (time-ordered), decimated by ``bucket``; the travelled path of
+        the block goes out as ``path_segments`` growing segments."""
+        if len(rows) == 0:
+            return
+        rec, p, cfg = self.rec, self.p, self.cfg
+        t_all = rows[:, 0]
+        t, _ = minmax_decimate(t_all, rows[:, :1], self.bucket)
+        steps = np.rint(t / cfg.control_period).astype(np.int64)
+        idx = [rr.TimeColumn("sim_time", duration=t), rr.TimeColumn("step", sequence=steps)]
+        if wall is not None:
+            w, _ = minmax_decimate(np.asarray(wall, float), rows[:, :1], self.bucket)
+            idx.append(rr.TimeColumn("session_time", duration=w))
+
+        def cols(name: str) -> np.ndarray:
+            if name == "D_tilde":
+                return cols("D_hat") - cols("D_true")
+            c = sim.COL[name]
+            return rows[:, c:c + 3]
+
+        def send(path: str, v: np.ndarray) -> None:
+            _, vv = minmax_decimate(t_all, v, self.bucket)
+            rec.send_columns(p + path, indexes=idx, columns=rr.Scalars.columns(scalars=vv))
+
+        for path, (name, _) in self.series.items():
+            send(path, cols(name))
+        for path, ch in self.limits.items():
+            send(path, limit_fraction(cols(ch), cfg))
+        sat = cfg.saturation
+        if sat.enabled:
+            n = len(t)
+            for path, lim in (("control/tau_max", sat.tau_max), ("control/tau_min",
+                                                                  sat.tau_min)):
+                rec.send_columns(p + path, indexes=idx,
+                                 columns=rr.Scalars.columns(scalars=np.tile(lim, (n, 1))))
+        if "eta" in self.channels:
+            self._log_poses(rows, idx, path_segments)
+        self.rows_written += len(t)
+
+    def _log_poses(self, rows: np.ndarray, idx: list, path_segments: int) -> None:
+        rec, p = self.rec, self.p
+        ce = sim.COL["eta"]
+        sel = np.arange(len(rows))
+        if self.bucket > 1:   # the poses at the decimated times (first and middle rows)
+            starts = np.arange(0, len(rows), self.bucket)
+            sel = np.empty(2 * len(starts), dtype=np.int64)
+            sel[0::2], sel[1::2] = starts, np.minimum(starts + self.bucket // 2,
+                                                      len(rows) - 1)
+        eta = rows[sel, ce:ce + 3]
+        z = np.zeros(len(eta))
+        rec.send_columns(f"{p}world/vessel", indexes=idx, columns=rr.Transform3D.columns(
+            translation=np.c_[eta[:, :2], z], quaternion=yaw_quaternion(wrap_angle(eta[:, 2]))))
+        if "eta_d" in self.channels:
+            cd = sim.COL["eta_d"]
+            ed = rows[sel, cd:cd + 3]
+            rec.send_columns(f"{p}world/reference/pose", indexes=idx,
+                             columns=rr.Transform3D.columns(
+                                 translation=np.c_[ed[:, :2], z],
+                                 quaternion=yaw_quaternion(ed[:, 2])))
+        # travelled path: segments logged at their last time, joined end to start
+        full = rows[:, ce:ce + 2]
+        stride = max(1, len(full) // MAX_PATH_POINTS)
+        for part in np.array_split(np.arange(len(full)), max(1, path_segments)):
+            if len(part) == 0:
+                continue
+            pts = full[part[::stride]]
+            if part[-1] != part[::stride][-1]:
+                pts = np.vstack([pts, full[part[-1]]])
+            if self._path_last is not None:
+                pts = np.vstack([self._path_last, pts])
+            self._path_last = pts[-1:].copy()
+            if len(pts) < 2:
+                continue
+            rec.set_time("sim_time", duration=float(rows[part[-1], 0]))
+            rec.log(f"{p}world/path/{self._segment:04d}",
+                    rr.LineStrips3D([np.c_[pts, np.zeros(len(pts))]], colors=[[220, 160, 40]]))
+            self._segment += 1
+        rec.reset_time()
 
 
 def log_result(rec: rr.RecordingStream, result, max_rate: float = MAX_RATE_HZ) -> None:
-    """Send a whole ``sim.Result`` to ``rec`` in columns, at most ``max_rate`` rows per
-    simulated second (default 100 Hz: a 1 kHz run logs every 11th step, ``rrd_stride``), the
-    same values as ``results.npz`` at those times. ``max_rate=inf`` logs every row."""
-    stride = 1 if max_rate == float("inf") else rrd_stride(result, max_rate)
-    sl = slice(None, None, stride)
-    rec.log("info", rr.TextDocument(
-        f"{result.config.scenario} / {result.controller}: every {stride}-th recorded row of "
-        f"{len(result.t)} (control period {result.config.control_period:g} s, record stride "
-        f"{result.config.record_stride}); results.npz holds every recorded row."),
-        static=True)
-    t = result.t[sl]
-    n = len(t)
-    if n == 0:
-        return
-    steps = np.rint(t / result.config.control_period).astype(np.int64)
-    idx = [rr.TimeColumn("sim_time", duration=t), rr.TimeColumn("step", sequence=steps)]
-    for path, (name, axes) in SERIES.items():
-        rec.log(path, rr.SeriesLines(names=[f"{name}[{a}]" for a in axes], colors=COLORS),
-                static=True)
-        rec.send_columns(path, indexes=idx,
-                         columns=rr.Scalars.columns(scalars=channel(result, name)[sl]))
-    sat = result.config.saturation
-    if sat.enabled:
-        for path, lim in (("control/tau_max", sat.tau_max), ("control/tau_min", sat.tau_min)):
-            rec.log(path, rr.SeriesLines(names=[f"{path.split('/')[1]}[{a}]" for a in AXES_BODY],
-                                         colors=COLORS, widths=[0.5] * 3), static=True)
-            rec.send_columns(path, indexes=idx,
-                             columns=rr.Scalars.columns(scalars=np.tile(lim, (n, 1))))
-    _log_3d(rec, result, idx, sl)
-
-
-def _log_3d(rec: rr.RecordingStream, result, idx, sl: slice) -> None:
+    """Send a whole ``sim.Result`` to ``rec`` in columns: every row when it has at most
+    ``FULL_ROWS`` rows (or ``max_rate=inf``), else the min/max of each 1/``max_rate`` s
+    bucket (``rrd_stride``); the travelled path in ``PATH_SEGMENTS`` growing segments."""
+    bucket = rrd_stride(result, max_rate)
     cfg = result.config
-    eta, eta_d = result.eta[sl], result.eta_d[sl]
-    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
-    outline = hull_outline(cfg.vessel.length, cfg.vessel.beam)
-    rec.log("world/vessel/hull", rr.LineStrips3D([outline], colors=[[200, 60, 40]]),
-            static=True)
-    rec.log("world/reference/pose/hull", rr.LineStrips3D([outline], colors=[[120, 120, 120]]),
-            static=True)
-    ref = cfg.reference
-    a = np.linspace(0, 2 * np.pi, 361)
-    circle = np.c_[ref.center_n + ref.radius * np.sin(a), ref.center_e + ref.radius * np.cos(a),
-                   np.zeros_like(a)]
-    rec.log("world/reference/path", rr.LineStrips3D([circle], colors=[[90, 90, 200]]),
-            static=True)
-    psi = np.asarray(wrap_angle(eta[:, 2]))
-    rec.send_columns("world/vessel", indexes=idx, columns=rr.Transform3D.columns(
-        translation=np.c_[eta[:, :2], np.zeros(len(eta))], quaternion=quat_xyzw(psi)))
-    rec.send_columns("world/reference/pose", indexes=idx, columns=rr.Transform3D.columns(
-        translation=np.c_[eta_d[:, :2], np.zeros(len(eta_d))],
-        quaternion=quat_xyzw(eta_d[:, 2])))
-    stride = max(1, len(eta) // MAX_PATH_POINTS)
-    path = np.c_[eta[::stride, :2], np.zeros(len(eta[::stride]))]
-    rec.log("world/path", rr.LineStrips3D([path], colors=[[220, 160, 40]]), static=True)
+    info = (f"{cfg.scenario} / {result.controller}: "
+            + ("every recorded row" if bucket == 1 else
+               f"min and max of each {bucket} recorded rows")
+            + f" of {len(result.t)} (control period {cfg.control_period:g} s, record stride "
+              f"{cfg.record_stride}); results.npz holds every recorded row.")
+    w = RunWriter(rec, cfg, bucket=bucket, controller=result.controller, info=info)
+    w.add(np.asarray(result.data), path_segments=PATH_SEGMENTS)
 
 
 def write_rrd(result, path: Path | str, app_id: str = "ftsmc_mj",
@@ -161,4 +311,5 @@ def write_rrd(result, path: Path | str, app_id: str = "ftsmc_mj",
     rid = recording_id or f"{result.config.scenario}-{result.controller}-seed{result.config.seed}"
     with rr.RecordingStream(app_id, recording_id=rid, send_properties=False) as rec:
         rec.save(str(path), default_blueprint=blueprint())
+        rec.set_log_time_enabled(False)
         log_result(rec, result)

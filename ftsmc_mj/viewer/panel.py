@@ -1,0 +1,463 @@
+r"""The control panel: typed GUI handles (viser) and the text and chart data they show.
+
+Layout (1600×1000 shows the run controls and at least two charts without scrolling): at the
+top the run buttons, t, the speed presets and a short status; below them tabs, **Charts**
+first (four charts), then State (readouts), Scene (camera presets, colour legend, the trail's
+colour scale), Setup (scenario, controller, reference, h, step size, chart window),
+Environment (wind, current, saturation) and Gains.
+
+Charts. Each chart shows the last ``window`` s of the session's samples as a **min/max
+envelope per pixel column** (``envelope``): the time axis is cut into ``CHART_COLUMNS``
+columns of fixed width (window / columns, aligned to multiples of it so columns do not
+jitter), and each column gives two points, its minimum and its maximum, so a signal that
+switches every control step draws its band and neither aliases nor hides the others. The
+ψ / N series is on its own scale (right axis) and drawn first, under n and e. log10 |·|
+charts (S1, D̃, S2) need no scale factor in the title (uPlot prints 1e-7 as 0; a title
+rewrite rebuilds the chart); τ is plotted as a fraction of its eq. 38 limit on an asinh
+scale. Legends show names only (no "--" value cells). NaN channels (a controller without an
+observer) leave gaps; readouts say "n/a".
+
+Everything here but ``build_panel`` is a pure function of the session's state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from typing import Any
+
+import numpy as np
+
+from .. import config, reference, registry, sim
+from ..config import Config
+from ..recording import limit_fraction
+from .scene import LEGEND, trail_scale_stops
+from .session import (
+    CHART_COLUMNS,
+    H_CHOICES,
+    SPEED_PRESETS,
+    Session,
+    Snapshot,
+    fmt_value,
+    sat_flags,
+)
+
+SERIES_COLORS = ("#e6503c", "#3ca050", "#3c6ee6")
+SAT_AXES = (("X", "MN", 1e6), ("Y", "MN", 1e6), ("N", "GN·m", 1e9))
+GAIN_LABELS = {"beta": "β", "eps": "ε", "alpha1": "α1", "beta1": "β1", "delta": "δ", "mu": "μ",
+               "lam": "λ", "eta": "η (switching)", "s1_floor": "S1 floor",
+               "boundary_layer": "boundary layer φ", "singular": "singular term"}
+CHART_HEIGHT = 150
+#: chart key → (title, channel (or D_tilde, tau_frac), unit of n/e or X/Y, unit of ψ or N)
+CHARTS = {
+    "S1": ("tracking error log10 |S1|", "S1", "m", "rad"),
+    "D_tilde": ("observer error log10 |D̃ = D̂ − D|", "D_tilde", "m/s²", "rad/s²"),
+    "S2": ("sliding surface log10 |S2|", "S2", "m/s", "rad/s"),
+    "tau": ("τ applied / limit (asinh; ±1 = eq. 38)", "tau_frac", "", ""),
+}
+SPEED_LABELS = tuple(f"{s:g}×" for s in SPEED_PRESETS)
+CAMERA_MODES = ("Orbit", "Top (N up)", "Follow")
+
+
+# ------------------------------------------------------------------ handles
+@dataclasses.dataclass
+class RunControls:
+    buttons: Any       # button group Play / Pause / Step / Reset
+    t: Any             # number readout, s
+    speed: Any         # button group of SPEED_PRESETS
+    status: Any        # markdown
+
+
+@dataclasses.dataclass
+class ChartHandles:
+    S1: Any
+    D_tilde: Any
+    S2: Any
+    tau: Any
+
+    def items(self) -> list[tuple[str, Any]]:
+        return [(k, getattr(self, k)) for k in CHARTS]
+
+
+@dataclasses.dataclass
+class SetupControls:
+    scenario: Any
+    scenario_help: Any
+    controller: Any
+    controller_help: Any
+    reference: Any | None   # dropdown of reference.KINDS, when there is more than one
+    period: Any
+    step_n: Any
+    window: Any
+
+
+@dataclasses.dataclass
+class SceneControls:
+    camera: Any        # button group of CAMERA_MODES
+    legend: Any        # markdown
+
+
+@dataclasses.dataclass
+class EnvControls:
+    wind_enabled: Any
+    wind_gusts: Any
+    wind_speed: Any
+    wind_direction: Any     # deg, where the wind comes from
+    current_enabled: Any
+    current_speed: Any
+    current_direction: Any  # deg, where the water goes
+    sat_enabled: Any
+    tau_max: tuple[Any, Any, Any]   # MN, MN, GN·m
+    tau_min: tuple[Any, Any, Any]
+
+    def fields(self) -> list[tuple[str, Any]]:
+        """(config key, handle); ``saturation.tau_max.i`` for the per-axis limits."""
+        out = [("wind.enabled", self.wind_enabled), ("wind.gusts", self.wind_gusts),
+               ("wind.speed", self.wind_speed), ("wind.direction", self.wind_direction),
+               ("current.enabled", self.current_enabled),
+               ("current.speed", self.current_speed),
+               ("current.direction", self.current_direction),
+               ("saturation.enabled", self.sat_enabled)]
+        out += [(f"saturation.tau_max.{i}", h) for i, h in enumerate(self.tau_max)]
+        out += [(f"saturation.tau_min.{i}", h) for i, h in enumerate(self.tau_min)]
+        return out
+
+
+@dataclasses.dataclass
+class GainControls:
+    folder: Any
+    note: Any
+    apply: Any
+    inputs: dict[str, Any] = dataclasses.field(default_factory=dict)  # gain field → input
+
+
+@dataclasses.dataclass
+class Panel:
+    run: RunControls
+    charts: ChartHandles
+    readouts: Any
+    setup: SetupControls
+    scene: SceneControls
+    env: EnvControls
+    gains: GainControls
+
+
+# ------------------------------------------------------------------ widget values
+def env_values(cfg: Config) -> dict[str, Any]:
+    """Widget values (deg, MN, GN·m) of the environment and saturation fields."""
+    w, c, s = cfg.wind, cfg.current, cfg.saturation
+    out: dict[str, Any] = {
+        "wind.enabled": w.enabled, "wind.gusts": w.gusts, "wind.speed": w.speed,
+        "wind.direction": deg(w.direction), "current.enabled": c.enabled,
+        "current.speed": c.speed, "current.direction": deg(c.direction),
+        "saturation.enabled": s.enabled}
+    for i, (_, _, scale) in enumerate(SAT_AXES):
+        out[f"saturation.tau_max.{i}"] = s.tau_max[i] / scale
+        out[f"saturation.tau_min.{i}"] = s.tau_min[i] / scale
+    return out
+
+
+def env_override(key: str, value: Any, cfg: Config) -> dict[str, Any]:
+    """A widget's value → the config override it means (radians, N, N·m)."""
+    parts = key.split(".")
+    if parts[-1] == "direction":
+        return {key: math.radians(float(value))}
+    if parts[0] == "saturation" and parts[-1].isdigit():
+        name, i = ".".join(parts[:2]), int(parts[2])
+        vals = list(getattr(cfg.saturation, parts[1]))
+        vals[i] = float(value) * SAT_AXES[i][2]
+        return {name: vals}
+    return {key: value}
+
+
+def gain_fields(gains: Any) -> list[tuple[str, str, Any]]:
+    """(name, kind, value) of every gain: kind ``diag`` (3 numbers), ``int``, ``float`` or
+    ``text``. No ranges here: the gains dataclass checks every value (``stage_gain``)."""
+    hints = typing.get_type_hints(type(gains))
+    out = []
+    for f in dataclasses.fields(gains):
+        t, v = hints[f.name], getattr(gains, f.name)
+        if typing.get_origin(t) is tuple:
+            out.append((f.name, "diag", tuple(float(x) for x in v)))
+        elif t is int:
+            out.append((f.name, "int", int(v)))
+        elif t is float:
+            out.append((f.name, "float", float(v)))
+        elif t is str:
+            out.append((f.name, "text", str(v)))
+    return out
+
+
+def deg(rad: float) -> float:
+    return round(math.degrees(rad) % 360.0, 6)
+
+
+# ------------------------------------------------------------------ text
+def _num(x: float, fmt: str) -> str:
+    return format(x, fmt) if math.isfinite(x) else "n/a"
+
+
+def readout_markdown(snap: Snapshot, cfg: Config) -> str:
+    """The State tab's table: S1, D̃, τ applied, ν̂ commanded, saturation flags at t."""
+    if not snap.has_row:
+        return (f"t = {snap.t:.3f} s: no control step yet (η = η(0) = "
+                f"{fmt_value(tuple(float(x) for x in snap.eta))})")
+    flags = sat_flags(snap.tau, snap.tau_cmd, cfg)
+    on = cfg.saturation.enabled
+    flag_txt = [("**" + f + "**") if f else ("—" if on else "off") for f in flags]
+    s1, dt = snap.S1, snap.D_hat - snap.D_true
+    tau, cmd = snap.tau / [1e6, 1e6, 1e9], snap.tau_cmd / [1e6, 1e6, 1e9]
+    return "\n".join([
+        f"at t = {snap.t:.3f} s", "",
+        "| | n / X | e / Y | ψ / N |",
+        "|---|---:|---:|---:|",
+        "| S1 | " + " | ".join(_num(x, ".2e") for x in s1) + " |",
+        "| D̃ | " + " | ".join(_num(x, ".2e") for x in dt) + " |",
+        "| τ | " + " | ".join(_num(x, ".4g") for x in tau) + " |",
+        "| ν̂ | " + " | ".join(_num(x, ".4g") for x in cmd) + " |",
+        f"| sat. | {flag_txt[0]} | {flag_txt[1]} | {flag_txt[2]} |",
+        "",
+        "S1: m, m, rad; D̃: m/s², rad/s²; τ applied, ν̂ commanded: MN, MN, GN·m",
+    ])
+
+
+def status_markdown(s: Session, n_clients: int) -> str:
+    """State, measured speed, h, pages and the latest note (short lines: no reflow)."""
+    if s.error is not None:
+        state = f"<span style='color:#d33'>**stopped:** {s.error}</span>"
+    elif s.waiting:
+        state = "**waiting at t = 0** for a page"
+    else:
+        state = "**paused**" if s.paused else "**running**"
+    v = s.measured_speed
+    speed = f"{v:.1f}× measured" if s.playing and v > 0 else "—"
+    lines = [f"{state} · {n_clients} page(s)",
+             f"speed {speed} (target {s.speed:g}×) · h = {s.h * 1e3:g} ms"]
+    if s.note:
+        lines.append(s.note)
+    return "  \n".join(lines)
+
+
+def gains_markdown(s: Session) -> str:
+    ctl = s.user_cfg.controller
+    if s.pending:
+        items = ", ".join(f"{k} = {fmt_value(v)}" for k, v in s.pending.items())
+        text = f"**{ctl}** gains — **pending until Reset:** {items}"
+    else:
+        text = f"**{ctl}** gains — as running"
+    return text + (f"\n\n{s.gains_note}" if s.gains_note else "")
+
+
+def _swatch(rgb: tuple[int, int, int]) -> str:
+    return f"<span style='color:rgb{tuple(rgb)}'>■</span>"
+
+
+def legend_markdown() -> str:
+    """The scene's colour legend and the trail's colour scale (log10 tracking error)."""
+    lines = ["**Legend**", ""] + [f"{_swatch(c)} {name}  " for name, c in LEGEND]
+    stops = trail_scale_stops()
+    scale = " ".join(f"{_swatch(c)}" for _, c in stops)
+    lines += ["", "**Trail: tracking error |S1| (m)**  ",
+              f"1e{stops[0][0]:.0f} {scale} 1e{stops[-1][0]:+.0f}  ",
+              "(last 600 m; a lap is 942 m)", "",
+              "Arrows: length 20 m × log10(1 + |F| / 10 kN); N as a couple at bow and stern. "
+              "Map: north arrow 100 m, scale bar 100 m; grid 25 m cells, 100 m sections."]
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------ chart data
+def envelope(t: np.ndarray, v: np.ndarray, t_end: float, window: float,
+             columns: int = CHART_COLUMNS) -> tuple[np.ndarray, np.ndarray]:
+    """Min/max per pixel column: (x (2m,), y (2m, k)) over the last ``window`` s up to
+    ``t_end``. Columns are [j w, (j + 1) w) with w = window / columns; each non-empty one
+    gives (x at its ¼ point, min) and (x at its ¾ point, max); NaN-aware (all-NaN → NaN)."""
+    if len(t) == 0:
+        return np.zeros(0), np.zeros((0,) + v.shape[1:])
+    w = window / columns
+    j = np.floor(t / w).astype(np.int64)
+    keep = j > math.floor(t_end / w) - columns
+    j, v = j[keep], v[keep]
+    if len(j) == 0:
+        return np.zeros(0), np.zeros((0,) + v.shape[1:])
+    starts = np.flatnonzero(np.r_[True, j[1:] != j[:-1]])
+    lo = np.fmin.reduceat(v, starts, axis=0)
+    hi = np.fmax.reduceat(v, starts, axis=0)
+    jj = j[starts].astype(float)
+    x = np.empty(2 * len(starts))
+    x[0::2], x[1::2] = (jj + 0.25) * w, (jj + 0.75) * w
+    y = np.empty((2 * len(starts),) + v.shape[1:])
+    y[0::2], y[1::2] = lo, hi
+    return x, y
+
+
+def chart_values(rows: np.ndarray, key: str, cfg: Config) -> np.ndarray:
+    """(N, 3) values a chart plots from sample rows (``sim.COL`` layout)."""
+    def col(name: str) -> np.ndarray:
+        c = sim.COL[name]
+        return rows[:, c:c + 3]
+
+    ch = CHARTS[key][1]
+    if ch == "tau_frac":
+        return limit_fraction(col("tau"), cfg)
+    v = col("D_hat") - col("D_true") if ch == "D_tilde" else col(ch)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.log10(np.maximum(np.abs(v), 1e-15))
+
+
+def chart_data(rows: np.ndarray, window: float, cfg: Config,
+               columns: int = CHART_COLUMNS) -> dict[str, tuple[np.ndarray, ...]]:
+    """Every chart's uPlot data tuple (x, then the series in ``chart_series`` order)."""
+    out: dict[str, tuple[np.ndarray, ...]] = {}
+    t_end = float(rows[-1, 0]) if len(rows) else 0.0
+    for key in CHARTS:
+        v = chart_values(rows, key, cfg) if len(rows) else np.zeros((0, 3))
+        x, y = envelope(rows[:, 0] if len(rows) else np.zeros(0), v, t_end, window, columns)
+        series = (y[:, 2], y[:, 0], y[:, 1])   # ψ / N first: drawn under n and e
+        if key == "tau":
+            one = np.ones_like(x)
+            series += (one, -one)
+        out[key] = (x,) + series
+    return out
+
+
+def chart_series(key: str) -> tuple[dict, ...]:
+    """uPlot series of chart ``key``: x, ψ / N (right scale), n / X, e / Y (+ limits)."""
+    _, _, u, u3 = CHARTS[key]
+    names = ("X", "Y", "N") if key == "tau" else ("n", "e", "ψ")
+    def unit(s):
+        return (f" ({s})" if s else "")
+    out = [{"label": "t (s)"},
+           {"label": f"{names[2]}{unit(u3)} →", "stroke": SERIES_COLORS[2], "width": 1.0,
+            "scale": "y2"},
+           {"label": f"{names[0]}{unit(u)}", "stroke": SERIES_COLORS[0], "width": 1.25,
+            "scale": "y"},
+           {"label": f"{names[1]}{unit(u)}", "stroke": SERIES_COLORS[1], "width": 1.25,
+            "scale": "y"}]
+    if key == "tau":
+        out += [{"label": f"{s}limit", "stroke": "#888", "dash": (4.0, 4.0), "width": 1.0,
+                 "scale": "y"} for s in ("+", "−")]
+    return tuple(out)
+
+
+def chart_scales(key: str) -> dict[str, dict]:
+    if key == "tau":
+        a = {"distr": 4, "asinh": 1}
+        return {"x": {"time": False}, "y": dict(a), "y2": dict(a)}
+    return {"x": {"time": False}, "y": {"auto": True}, "y2": {"auto": True}}
+
+
+CHART_AXES = ({}, {"scale": "y", "size": 44},
+              {"scale": "y2", "side": 1, "size": 44, "grid": {"show": False}})
+
+
+# ------------------------------------------------------------------ building
+def build_panel(server: Any, s: Session) -> Panel:
+    """Create every widget (callbacks are attached by the app)."""
+    gui = server.gui
+    gui.configure_theme(control_layout="fixed", control_width="large", show_share_button=False)
+    cfg = s.user_cfg
+    run = RunControls(
+        buttons=gui.add_button_group("Run", ("Play", "Pause", "Step", "Reset")),
+        t=gui.add_number("t (s)", 0.0, step=0.001, disabled=True,
+                         hint="simulated time of the state shown"),
+        speed=gui.add_button_group("Speed", SPEED_LABELS,
+                                   hint="simulated s per wall s; applies at once "
+                                        "(h follows: 1 ms ≤ 40×, 5 ms ≤ 100×, 10 ms above)"),
+        status=gui.add_markdown(""))
+    tabs = gui.add_tab_group()
+    with tabs.add_tab("Charts"):
+        x = np.zeros(1)
+        hs = {}
+        for key, (title, *_rest) in CHARTS.items():
+            n = 6 if key == "tau" else 4
+            hs[key] = gui.add_uplot((x,) * n, chart_series(key), title=title,
+                                    height=CHART_HEIGHT, scales=chart_scales(key),
+                                    axes=CHART_AXES, legend={"live": False})
+        charts = ChartHandles(**hs)
+    with tabs.add_tab("State"):
+        readouts = gui.add_markdown("")
+    with tabs.add_tab("Scene"):
+        scene = SceneControls(camera=gui.add_button_group("Camera", CAMERA_MODES),
+                              legend=gui.add_markdown(legend_markdown()))
+    with tabs.add_tab("Setup"):
+        names = tuple(config.SCENARIOS)
+        kinds = tuple(reference.KINDS)
+        ref_kind = getattr(cfg.reference, "kind", kinds[0])
+        setup = SetupControls(
+            scenario=gui.add_dropdown("Scenario", names, initial_value=cfg.scenario
+                                      if cfg.scenario in names else None,
+                                      hint="switching resets the run"),
+            scenario_help=gui.add_markdown(""),
+            controller=gui.add_dropdown("Controller", tuple(registry.names()),
+                                        initial_value=cfg.controller,
+                                        hint="switching resets the run"),
+            controller_help=gui.add_markdown(""),
+            reference=(gui.add_dropdown("Reference", kinds, initial_value=ref_kind,
+                                        hint="switching resets the run")
+                       if len(kinds) > 1 else None),
+            period=gui.add_dropdown("Control period h", ("auto",) + tuple(H_CHOICES),
+                                    initial_value=period_choice(s.h_fixed),
+                                    hint="applies at once, continuing from the current "
+                                         "state; auto: 1 ms ≤ 40×, 5 ms ≤ 100×, 10 ms above"),
+            step_n=gui.add_number("Step (periods)", 1, min=1, max=100000, step=1,
+                                  hint="control periods advanced by Step"),
+            window=gui.add_number("Chart window (s)", s.chart_window, min=1.0, max=3600.0,
+                                  step=1.0, hint="simulated seconds shown"))
+    with tabs.add_tab("Environment"):
+        w, c, sat = cfg.wind, cfg.current, cfg.saturation
+        env = EnvControls(
+            wind_enabled=gui.add_checkbox("Wind", w.enabled),
+            wind_gusts=gui.add_checkbox("Gusts", w.gusts),
+            wind_speed=gui.add_number("Wind speed (m/s)", w.speed, min=0.0, max=100.0,
+                                      step=0.1),
+            wind_direction=gui.add_number("Wind from (deg)", deg(w.direction), min=0.0,
+                                          max=360.0, step=1.0,
+                                          hint="where the wind comes from, clockwise from "
+                                               "north"),
+            current_enabled=gui.add_checkbox("Current", c.enabled),
+            current_speed=gui.add_number("Current speed (m/s)", c.speed, min=0.0, max=20.0,
+                                         step=0.01),
+            current_direction=gui.add_number("Current to (deg)", deg(c.direction), min=0.0,
+                                             max=360.0, step=1.0,
+                                             hint="where the water goes, clockwise from "
+                                                  "north"),
+            sat_enabled=gui.add_checkbox("Saturation (eq. 38)", sat.enabled),
+            tau_max=tuple(gui.add_number(f"τ_max {ax} ({unit})", sat.tau_max[i] / scale,
+                                         min=1e-3, max=1e6, step=0.01)
+                          for i, (ax, unit, scale) in enumerate(SAT_AXES)),
+            tau_min=tuple(gui.add_number(f"τ_min {ax} ({unit})", sat.tau_min[i] / scale,
+                                         min=-1e6, max=-1e-3, step=0.01)
+                          for i, (ax, unit, scale) in enumerate(SAT_AXES)))
+    with tabs.add_tab("Gains"):
+        folder = gui.add_folder("Gains of the selected controller")
+        with folder:
+            gains = GainControls(folder=folder, note=gui.add_markdown(""),
+                                 apply=gui.add_button("Apply gains (resets)"))
+    return Panel(run, charts, readouts, setup, scene, env, gains)
+
+
+def period_choice(h: float | None) -> str:
+    if h is None:
+        return "auto"
+    return next((k for k, v in H_CHOICES.items() if abs(v - h) < 1e-12), "auto")
+
+
+def add_gain_inputs(server: Any, g: GainControls, gains: Any) -> None:
+    """(Re)create the inputs of ``gains`` (a gains dataclass) inside the Gains folder."""
+    gui = server.gui
+    for h in g.inputs.values():
+        h.remove()
+    g.inputs.clear()
+    with g.folder:
+        for name, kind, value in gain_fields(gains):
+            label = GAIN_LABELS.get(name, name)
+            if kind == "diag":
+                h = gui.add_vector3(label, value, step=0.01, hint="diagonal entries")
+            elif kind == "int":
+                h = gui.add_number(label, value, step=1, hint="integer")
+            elif kind == "float":
+                h = gui.add_number(label, value, step=1e-6 if abs(value) < 1 else 0.01)
+            else:
+                h = gui.add_text(label, value)
+            g.inputs[name] = h

@@ -1,0 +1,372 @@
+r"""The 3-D scene: geometry, colours, the handles of every scene node, and their updates.
+
+Frames and units (as in ``sim``): the world is NED — x north, y east, z **down** (m); the
+scene's up direction is −z. The hull frame ``/vessel`` sits at (n, e, 0) rotated by ψ about
++z (down), so body x is the bow, body y starboard. Forces τ = [X, Y, N] and the environment
+force are drawn in the body frame: X and Y as one arrow from amidships, the yaw moment N as a
+couple of two equal and opposite side forces N / (0.9 L) at bow and stern. Arrow lengths are
+logarithmic, ``20 m × log10(1 + |F| / 10 kN)``, because the forces span 1e4–1e14 N.
+The wind arrow points where the air goes (the config's direction is where it comes *from*),
+4 m per m/s; the current arrow where the water goes, 60 m per m/s.
+
+Colours (``LEGEND``, shown in the panel): τ red, w_env magenta, wind yellow, current cyan;
+the trail is coloured by log10 of the tracking error |S1[n, e]| on viridis over
+``TRAIL_LOG_RANGE`` (dark blue 1e-4 m or less … yellow 100 m or more); the ghost hull at
+y_d(t) is translucent white with a bright green deck outline drawn above the hull, so it
+stays visible when tracking is good. A north arrow ("N", 100 m) and a 100 m scale bar sit
+outside the circle, to the south-west.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from .. import reference
+from ..config import Config
+from ..recording import yaw_quaternion
+from .session import Snapshot, sat_flags
+
+RED, DARK_RED = (220, 40, 40), (110, 0, 0)
+MAGENTA, YELLOW, CYAN = (200, 60, 220), (255, 215, 0), (40, 210, 230)
+GHOST_LINE = (90, 255, 120)
+LEGEND = (("τ applied (dark: clipped)", RED), ("w_env environment force", MAGENTA),
+          ("wind (where the air goes)", YELLOW), ("current (where the water goes)", CYAN),
+          ("y_d ghost outline", GHOST_LINE), ("reference path", (60, 200, 90)))
+TRAIL_LOG_RANGE = (-4.0, 2.0)   # log10 m: the trail's colour scale
+FREEBOARD = 6.0
+
+
+def force_arrow_length(f: float | np.ndarray) -> np.ndarray:
+    """Drawn arrow length (m) for a force magnitude |f| (N): 20 m × log10(1 + |f| / 10 kN)."""
+    return 20.0 * np.log10(1.0 + np.abs(f) / 1e4)
+
+
+def wxyz(psi: float) -> np.ndarray:
+    """viser's (w, x, y, z) quaternion of a rotation by ψ about +z (NED down)."""
+    return yaw_quaternion(psi, scalar_first=True)
+
+
+def trail_colors(err: np.ndarray) -> np.ndarray:
+    """RGB uint8 (N, 3) of tracking errors (m): viridis over log10 in ``TRAIL_LOG_RANGE``."""
+    from matplotlib import colormaps
+
+    lo, hi = TRAIL_LOG_RANGE
+    x = (np.log10(np.maximum(np.asarray(err, float), 1e-30)) - lo) / (hi - lo)
+    x = np.where(np.isfinite(x), np.clip(x, 0.0, 1.0), 1.0)
+    return (colormaps["viridis"](x)[:, :3] * 255).astype(np.uint8)
+
+
+def trail_scale_stops(n: int = 7) -> list[tuple[float, tuple[int, int, int]]]:
+    """(log10 error, colour) stops of the trail's colour scale, for the panel's legend."""
+    lo, hi = TRAIL_LOG_RANGE
+    xs = np.linspace(lo, hi, n)
+    return [(float(x), tuple(int(c) for c in trail_colors(np.array([10.0 ** x]))[0]))
+            for x in xs]
+
+
+# ------------------------------------------------------------------ geometry
+def hull_mesh(length: float, beam: float, freeboard: float = FREEBOARD, draft: float = 4.0,
+              n_bow: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """A closed ship-shaped hull (body frame: x bow, y starboard, z down; m).
+
+    Deck outline: square stern with rounded corners, parallel midbody, and a pointed bow
+    y = ±B/2 (1 − s²) over the forward 30 % of the length; the deck is at z = −freeboard,
+    the bottom (narrower by 20 %) at z = +draft. Returns vertices (V, 3) float32 and
+    triangles (F, 3) uint32 wound outwards.
+    """
+    ring_xy = _deck_ring(length, beam, n_bow)
+    n = len(ring_xy)
+    top = np.column_stack([ring_xy, np.full(n, -freeboard)])
+    bot = np.column_stack([ring_xy * [1.0, 0.8], np.full(n, draft)])
+    centre_top = [ring_xy[:, 0].mean(), 0.0, -freeboard]
+    centre_bot = [ring_xy[:, 0].mean(), 0.0, draft]
+    verts = np.vstack([top, bot, [centre_top, centre_bot]])
+    ct, cb = 2 * n, 2 * n + 1
+    faces = []
+    for i in range(n):
+        j = (i + 1) % n
+        faces += [(i, j, n + j), (i, n + j, n + i), (ct, j, i), (cb, n + i, n + j)]
+    return _orient_outwards(verts, np.array(faces))
+
+
+def _deck_ring(length: float, beam: float, n_bow: int = 12) -> np.ndarray:
+    L2, B2 = length / 2.0, beam / 2.0
+    x_bow0 = 0.2 * length
+    starboard = [(-L2, 0.84 * B2), (-L2 + 0.03 * length, B2), (x_bow0, B2)]
+    for s in np.linspace(0.0, 1.0, n_bow + 1)[1:-1]:
+        starboard.append((x_bow0 + s * (L2 - x_bow0), B2 * (1.0 - s * s)))
+    ring = starboard + [(L2, 0.0)] + [(x, -y) for x, y in reversed(starboard)]
+    return np.array(ring)
+
+
+def box_mesh(x0: float, x1: float, y0: float, y1: float, z0: float, z1: float,
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """An axis-aligned box [x0, x1] × [y0, y1] × [z0, z1] (m) as vertices and faces."""
+    v = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)], float)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = [(a, b, c) for a, b, c, _ in quads] + [(a, c, d) for a, _, c, d in quads]
+    return _orient_outwards(v, np.array(faces))
+
+
+def _orient_outwards(verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Flip triangles whose normal points towards the centroid (the shapes are convex)."""
+    c = verts.mean(axis=0)
+    a, b, d = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
+    normal = np.cross(b - a, d - a)
+    inward = np.einsum("ij,ij->i", normal, (a + b + d) / 3.0 - c) < 0.0
+    faces = faces.copy()
+    faces[inward] = faces[inward][:, ::-1]
+    return verts.astype(np.float32), faces.astype(np.uint32)
+
+
+def polyline_segments(points: np.ndarray) -> np.ndarray:
+    """(N, 3) points → (N − 1, 2, 3) line segments."""
+    p = np.asarray(points, float)
+    return np.stack([p[:-1], p[1:]], axis=1)
+
+
+def path_segments(cfg: Config, n: int = 361, z: float = -0.3) -> np.ndarray:
+    """The reference path (``reference.path_points``) as line segments just above the water."""
+    p = reference.path_points(cfg.reference, n).astype(float)
+    p[:, 2] = z
+    return polyline_segments(p)
+
+
+def body_arrows(f: np.ndarray, z: float, length: float) -> np.ndarray:
+    """(3, 2, 3) arrows in the hull frame for [X, Y, N]: X+Y amidships, N as a couple.
+    NaN components draw as zero-length arrows."""
+    f = np.nan_to_num(np.asarray(f, float), nan=0.0, posinf=0.0, neginf=0.0)
+    out = np.zeros((3, 2, 3))
+    out[:, :, 2] = z
+    fxy = f[:2]
+    mag = float(np.hypot(*fxy))
+    if mag > 0:
+        out[0, 1, :2] = fxy / mag * force_arrow_length(mag)
+    arm = 0.9 * length
+    fc = f[2] / arm
+    ln = float(force_arrow_length(fc)) * (1.0 if fc >= 0 else -1.0)
+    out[1, :, 0] = arm / 2
+    out[1, 1, 1] = ln
+    out[2, :, 0] = -arm / 2
+    out[2, 1, 1] = -ln
+    return out
+
+
+def tau_colors(snap: Snapshot, cfg: Config) -> np.ndarray:
+    flags = sat_flags(snap.tau, snap.tau_cmd, cfg)
+    xy = DARK_RED if flags[0] or flags[1] else RED
+    n = DARK_RED if flags[2] else RED
+    return np.array([xy, n, n], dtype=np.uint8)
+
+
+def env_arrows(cfg: Config) -> tuple[np.ndarray, bool, np.ndarray, bool]:
+    """Wind and current arrows relative to the ship: (points, visible) each."""
+    w, c = cfg.wind, cfg.current
+    go = w.direction + math.pi   # where the air goes
+    u = np.array([math.cos(go), math.sin(go), 0.0])
+    z = np.array([0.0, 0.0, -30.0])
+    wind = np.array([[z - u * (140 + 4.0 * w.speed), z - u * 140]])
+    v = np.array([math.cos(c.direction), math.sin(c.direction), 0.0])
+    z = np.array([0.0, 0.0, -1.0])
+    cur = np.array([[z - v * (120 + 60.0 * c.speed), z - v * 120]])
+    return wind, bool(w.enabled and w.speed > 0), cur, bool(c.enabled and c.speed > 0)
+
+
+def map_anchor(cfg: Config) -> np.ndarray:
+    """Where the north arrow and scale bar stand: south-west of the path's bounding box."""
+    p = reference.path_points(cfg.reference, 361)
+    return np.array([p[:, 0].min() - 40.0, p[:, 1].min() - 40.0, -0.5])
+
+
+@dataclasses.dataclass
+class SceneHandles:
+    """Every scene node the viewer updates (viser handles)."""
+
+    grid: Any
+    path: Any
+    vessel: Any
+    hull: Any
+    bridge: Any
+    desired: Any
+    ghost: Any
+    ghost_outline: Any
+    tau: Any
+    w_env: Any
+    wind: Any
+    current: Any
+    trail: Any
+    label: Any
+    north: Any
+    north_label: Any
+    scale_bar: Any
+    scale_label: Any
+    trail_version: int = -1
+    tau_colors: np.ndarray | None = None
+
+
+def build_scene(server: Any, cfg: Config) -> SceneHandles:
+    """Create the scene for ``cfg`` on ``server`` (viser) and return its handles."""
+    sc = server.scene
+    sc.set_up_direction("-z")
+    ref_c = reference.path_points(cfg.reference, 361)[:, :2].mean(axis=0)
+    centre = np.array([ref_c[0], ref_c[1], 0.0])
+    cam = server.initial_camera
+    cam.position = tuple(centre + [-380.0, -300.0, -260.0])
+    cam.look_at = tuple(centre)
+    cam.near = 1.0
+    cam.far = 20000.0
+    sc.configure_default_lights(True, cast_shadow=False)  # shadows: ~1.6× frame time
+    sc.add_light_hemisphere("/lights/sky", intensity=1.0)
+    # The water is the grid's own plane: a full-screen PBR mesh costs ~3× the frame time
+    # in software WebGL (SwiftShader), the grid shader almost nothing.
+    grid = sc.add_grid("/water/grid", width=3000.0, height=3000.0, plane="xy",
+                       cell_size=25.0, section_size=100.0, cell_color=(70, 130, 190),
+                       section_color=(140, 185, 230), plane_color=(30, 90, 150),
+                       plane_opacity=1.0, shadow_opacity=0.0, fade_distance=4000.0,
+                       position=(centre[0], centre[1], 0.0))
+    path = sc.add_line_segments("/reference/path", path_segments(cfg), (60, 200, 90),
+                                thickness=2.5, thickness_units="screen")
+    L, B = cfg.vessel.length, cfg.vessel.beam
+    hv, hf = hull_mesh(L, B)
+    bv, bf = box_mesh(-L / 2 + 6, -L / 2 + 26, -0.38 * B, 0.38 * B, -22.0, -FREEBOARD)
+    vessel = sc.add_frame("/vessel", show_axes=False)
+    hull = sc.add_mesh_simple("/vessel/hull", hv, hf, color=(200, 60, 50), flat_shading=True)
+    bridge = sc.add_mesh_simple("/vessel/bridge", bv, bf, color=(240, 240, 240),
+                                flat_shading=True)
+    desired = sc.add_frame("/reference/desired", show_axes=False, visible=False)
+    ghost = sc.add_mesh_simple("/reference/desired/hull", hv, hf, color=(235, 255, 240),
+                               opacity=0.25, cast_shadow=False, receive_shadow=False)
+    ring = _deck_ring(L, B)
+    outline = np.column_stack([np.vstack([ring, ring[:1]]), np.full(len(ring) + 1,
+                                                                    -FREEBOARD - 1.5)])
+    ghost_outline = sc.add_line_segments("/reference/desired/outline",
+                                         polyline_segments(outline), GHOST_LINE,
+                                         thickness=3.0, thickness_units="screen")
+    zero = np.zeros((3, 2, 3))
+    tau = sc.add_arrows("/vessel/tau", zero, np.array([RED] * 3), shaft_radius=1.2,
+                        head_radius=3.0, head_length=8.0)
+    w_env = sc.add_arrows("/vessel/w_env", zero, np.array([MAGENTA] * 3), shaft_radius=0.8,
+                          head_radius=2.2, head_length=6.0)
+    wind = sc.add_arrows("/environment/wind", np.zeros((1, 2, 3)), YELLOW, shaft_radius=1.5,
+                         head_radius=4.0, head_length=10.0)
+    current = sc.add_arrows("/environment/current", np.zeros((1, 2, 3)), CYAN,
+                            shaft_radius=1.5, head_radius=4.0, head_length=10.0)
+    trail = sc.add_line_segments("/trail", np.zeros((1, 2, 3)), (250, 210, 60), thickness=2.5,
+                                 thickness_units="screen", visible=False)
+    label = sc.add_label("/hud/label", "", font_screen_scale=0.9, anchor="bottom-center")
+    a = map_anchor(cfg)
+    north = sc.add_arrows("/map/north", np.array([[a, a + [100.0, 0.0, 0.0]]]),
+                          (250, 250, 250), shaft_radius=1.5, head_radius=5.0,
+                          head_length=14.0)
+    north_label = sc.add_label("/map/north_label", "N", position=tuple(a + [112.0, 0, 0]),
+                               font_screen_scale=1.2, anchor="center-center")
+    bar0 = a + [-20.0, 0.0, 0.0]
+    bar = np.array([[bar0, bar0 + [0.0, 100.0, 0.0]],
+                    [bar0 + [-6.0, 0, 0], bar0 + [6.0, 0, 0]],
+                    [bar0 + [-6.0, 100.0, 0], bar0 + [6.0, 100.0, 0]]])
+    scale_bar = sc.add_line_segments("/map/scale_bar", bar, (250, 250, 250), thickness=3.0,
+                                     thickness_units="screen")
+    scale_label = sc.add_label("/map/scale_label", "100 m",
+                               position=tuple(bar0 + [-14.0, 50.0, 0.0]),
+                               font_screen_scale=0.9, anchor="top-center")
+    h = SceneHandles(grid, path, vessel, hull, bridge, desired, ghost, ghost_outline, tau,
+                     w_env, wind, current, trail, label, north, north_label, scale_bar,
+                     scale_label)
+    set_environment(h, cfg)
+    return h
+
+
+def set_environment(h: SceneHandles, cfg: Config) -> None:
+    """Wind and current arrows from the running configuration."""
+    wind, wv, cur, cv = env_arrows(cfg)
+    h.wind.points, h.wind.visible = wind, wv
+    h.current.points, h.current.visible = cur, cv
+
+
+def set_reference(h: SceneHandles, cfg: Config) -> None:
+    """The reference path and the map marks after a scenario switch."""
+    h.path.points = path_segments(cfg)
+
+
+def label_text(snap: Snapshot) -> str:
+    """The 3-D label over the ship: t and |S1| (n/a before the first step or when NaN)."""
+    s1 = snap.S1
+    if not snap.has_row or not np.all(np.isfinite(s1)):
+        return f"t = {snap.t:.1f} s   |S1| n/a"
+    return (f"t = {snap.t:.1f} s   |S1| = {np.hypot(s1[0], s1[1]):.2e} m, "
+            f"{abs(s1[2]):.1e} rad")
+
+
+def update_scene(h: SceneHandles, snap: Snapshot, cfg: Config, *, slow: bool) -> np.ndarray:
+    """The per-frame updates; returns the ship's position (NED, m). ``slow``: also the label
+    text (text layout is the costly part of a label: ~10 Hz is plenty)."""
+    eta = snap.eta
+    pos = np.array([eta[0], eta[1], 0.0])
+    h.vessel.position = pos
+    h.vessel.wxyz = wxyz(eta[2])
+    if snap.has_row and np.all(np.isfinite(snap.eta_d)):
+        h.desired.position = (snap.eta_d[0], snap.eta_d[1], 0.0)
+        h.desired.wxyz = wxyz(snap.eta_d[2])
+        if not h.desired.visible:
+            h.desired.visible = True
+    elif h.desired.visible:
+        h.desired.visible = False
+    L = cfg.vessel.length
+    h.tau.points = body_arrows(snap.tau, -9.0, L)
+    colors = tau_colors(snap, cfg)
+    if h.tau_colors is None or not np.array_equal(colors, h.tau_colors):
+        h.tau.colors = colors
+        h.tau_colors = colors
+    h.w_env.points = body_arrows(snap.w_env, -7.0, L)
+    h.wind.position = pos
+    h.current.position = pos
+    h.label.position = pos + [0.0, 0.0, -45.0]
+    if slow:
+        text = label_text(snap)
+        if h.label.text != text:
+            h.label.text = text
+    return pos
+
+
+def update_trail(h: SceneHandles, trail: list[np.ndarray] | np.ndarray, version: int) -> None:
+    """Redraw the trail (points [n, e, err]) when it changed since the last redraw."""
+    if version == h.trail_version:
+        return
+    h.trail_version = version
+    p = np.asarray(trail, float)
+    if len(p) < 2:
+        h.trail.visible = False
+        return
+    pts = np.column_stack([p[:, :2], np.full(len(p), -0.6)])
+    seg = polyline_segments(pts)
+    col = trail_colors(p[1:, 2])
+    h.trail.points = seg
+    h.trail.colors = np.repeat(col[:, None, :], 2, axis=1)
+    h.trail.visible = True
+
+
+# ------------------------------------------------------------------ cameras
+def camera_orbit(camera: Any, centre: np.ndarray) -> None:
+    """The default oblique view of the whole circle, from the south-west."""
+    camera.position = np.asarray(centre, float) + [-380.0, -300.0, -260.0]
+    camera.look_at = np.asarray(centre, float)
+
+
+def camera_top(camera: Any, centre: np.ndarray, radius: float) -> None:
+    """Top-down, north up (east to the right): from straight above the centre, a hair
+    to the south so the orbit controls (up = −z) keep north at the top of the screen."""
+    c = np.asarray(centre, float)
+    camera.position = c + [-1e-3 * radius, 0.0, -3.2 * radius]
+    camera.look_at = c
+
+
+def camera_follow(camera: Any, pos: np.ndarray) -> None:
+    """Keep the camera's own orbit offset, looking at the ship (absolute, not incremental:
+    a late camera report changes the offset read here, never where the camera looks)."""
+    if np.allclose(camera.look_at, pos, atol=1e-3):
+        return
+    camera.position = pos + (camera.position - camera.look_at)

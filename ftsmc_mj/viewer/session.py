@@ -1,0 +1,493 @@
+r"""The viewer's simulation session: no viser, no threads, no browser (unit-tested directly).
+
+A ``Session`` owns one ``sim.Simulation`` and everything the viewer decides about it: the
+configuration the user chose, gains pending until Reset, play / pause / step / reset, the
+speed and the control period it implies, pacing against a wall clock, the ring of chart
+samples, the trail, notes for the panel, and a numerical failure. It drives the simulation
+only through the public API a script uses (``advance``, ``reset``, ``row``,
+``get_state``/``set_state``, ``t``, ``h``).
+
+Choices (documented in ``docs/viewer.md``):
+
+* **Start at t = 0.** A new session *waits* at t = 0 (``waiting``) until ``release()`` — the
+  app calls it when the first page connects — so the finite-time transient (the first ~6 s)
+  is on screen; with ``paused=True`` it stays paused after that too.
+* **Speed and h.** h follows the speed (``control_period_for``: 1 ms up to 40×, 5 ms up to
+  100×, 10 ms above) unless fixed. A speed (or h) change that needs another h continues from
+  the current state: the old simulation runs on to the first instant t* that is a whole
+  multiple of the new h (at most one new period, ≤ 9 old steps), then a new ``Simulation``
+  with the new h takes its state with k' = t* / h' (so t = k' h' = t*, continuous).
+* **Displayed speed** is the measured simulated s per wall s over the last ~2 s of play.
+* **Samples.** Every ``sample_every`` control steps (odd, so that a sign term switching every
+  step is seen with both signs) one row in ``sim.COL`` layout (the channels of
+  ``SAMPLED``; the others NaN) goes to a ring that holds the chart window; about
+  ``PER_COLUMN`` samples per pixel column, so the min/max envelope of each column (``panel``)
+  covers the switching.
+* **Trail**: the travelled path, 0.5 m between points, at most ``TRAIL_LENGTH`` m long (less
+  than a lap of the 150 m circle, 942 m), each point with the tracking error |S1[n, e]| (m).
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .. import config, sim
+from ..config import Config
+from ..validation import ConfigError, SimulationError
+
+SPEED_MIN, SPEED_MAX = 0.1, 500.0
+SPEED_PRESETS = (1.0, 5.0, 20.0, 100.0, 500.0)
+DEFAULT_SPEED = 20.0
+#: (up to this speed, use this control period h in s)
+H_TIERS = ((40.0, 0.001), (100.0, 0.005), (math.inf, 0.01))
+H_CHOICES = {"1 ms": 0.001, "2 ms": 0.002, "5 ms": 0.005, "10 ms": 0.01}
+#: channels the viewer samples (a subset of ``sim.CHANNELS``, in ``sim.COL`` layout)
+SAMPLED = ("eta", "eta_d", "S1", "S2", "D_hat", "D_true", "tau_cmd", "tau", "w_env")
+LIVE_KEYS = ("wind", "current", "saturation")
+CHART_COLUMNS = 300        # pixel columns of a chart (its width in the panel, about)
+PER_COLUMN = 6             # samples per pixel column (the min/max envelope needs several)
+CHART_WINDOW = 30.0        # s of simulated time shown (at least; 2 × speed by default)
+TRAIL_SPACING = 0.5        # m between trail points
+TRAIL_LENGTH = 600.0       # m of trail (a lap of the paper's circle is 2π 150 m = 942 m)
+RATE_SPAN = 2.0            # wall s over which the displayed speed is measured
+
+
+def control_period_for(speed: float) -> float:
+    """The control period h (s) the viewer uses for a target speed (simulated s per wall s)."""
+    for top, h in H_TIERS:
+        if speed <= top:
+            return h
+    return H_TIERS[-1][1]  # pragma: no cover - the last tier is unbounded
+
+
+def with_period(cfg: Config, h: float) -> Config:
+    """``cfg`` with control period h (s); above 1 ms the MuJoCo step is h as well."""
+    if abs(cfg.control_period - h) < 1e-12:
+        return cfg
+    step = h if h > 0.001 + 1e-12 else 0.001
+    return config.apply_overrides(cfg, {"control_period": h, "plant.timestep": step})
+
+
+def check_speed(speed: Any) -> float:
+    try:
+        v = float(speed)
+    except (TypeError, ValueError):
+        raise ConfigError("speed", f"must be a number in [{SPEED_MIN:g}, {SPEED_MAX:g}]",
+                          speed) from None
+    if not (SPEED_MIN <= v <= SPEED_MAX):
+        raise ConfigError("speed", f"must be in [{SPEED_MIN:g}, {SPEED_MAX:g}]", speed)
+    return v
+
+
+def _micro(h: float) -> int:
+    return int(round(h * 1e6))
+
+
+def continue_with_period(old: sim.Simulation, cfg: Config) -> sim.Simulation:
+    """A new ``Simulation`` of ``cfg`` (control period h') continuing ``old`` (period h).
+
+    ``old`` first runs on to the first t* = k h that is a whole multiple of h' (k h / h'
+    integral, at most h'/gcd(h, h') − 1 more old steps); the new one starts there with
+    k' = t* / h', so t = k' h' = t*. Raises ``SimulationError`` if those steps fail.
+    """
+    a, b = _micro(old.h), _micro(cfg.control_period)
+    g = math.gcd(a, b)
+    need = b // g                      # k must be a multiple of this
+    extra = (-old.k) % need
+    if extra:
+        old.advance(extra)
+    st = old.get_state()
+    k_new = (old.k * a) // b
+    st["k"] = k_new
+    if dataclasses.is_dataclass(st.get("plant")) and hasattr(st["plant"], "k"):
+        st["plant"] = dataclasses.replace(st["plant"], k=k_new)
+    new = sim.Simulation(cfg)
+    new.set_state(st)
+    return new
+
+
+@dataclasses.dataclass
+class Snapshot:
+    """What the scene and panel show: the simulation's state at t (NED / body, SI).
+
+    Before the first control step of a run (k = 0) no row exists yet: ``eta`` is η(0) of the
+    configuration and the other channels are NaN (shown as n/a)."""
+
+    t: float
+    k: int
+    h: float
+    eta: np.ndarray
+    eta_d: np.ndarray
+    S1: np.ndarray
+    S2: np.ndarray
+    D_hat: np.ndarray
+    D_true: np.ndarray
+    tau_cmd: np.ndarray
+    tau: np.ndarray
+    w_env: np.ndarray
+
+    @property
+    def has_row(self) -> bool:
+        return self.k > 0
+
+
+class Session:
+    """One simulation and the viewer's decisions about it (see the module docstring).
+
+    Args:
+        cfg: the starting configuration (default: scenario ``paper-4.2``).
+        speed: target simulated s per wall s, in [0.1, 500].
+        control_period: a fixed h (s) instead of the automatic choice.
+        paused: stay paused after ``release``.
+        wait: wait at t = 0 until ``release()`` (the first page); False: run at once.
+        clock: the wall clock (s), ``time.perf_counter`` by default (tests pass their own).
+    """
+
+    def __init__(self, cfg: Config | None = None, speed: float = DEFAULT_SPEED, *,
+                 control_period: float | None = None, paused: bool = False,
+                 wait: bool = True, clock: Callable[[], float] = time.perf_counter) -> None:
+        self.speed = check_speed(speed)
+        self._clock = clock
+        self.user_cfg = cfg if cfg is not None else config.scenario("paper-4.2")
+        self.h_fixed = control_period
+        self.pending: dict[str, Any] = {}
+        self.error: str | None = None
+        self.note = ""
+        self.gains_note = ""
+        self.waiting = bool(wait)
+        self.paused = bool(paused)
+        self.run_index = -1          # increments with every new run (reset, switch)
+        self.chart_window = min(3600.0, max(CHART_WINDOW, 2.0 * self.speed))
+        self.samples: collections.deque[np.ndarray] = collections.deque()
+        self.fresh: list[np.ndarray] | None = None   # rows not yet recorded (when recording)
+        self.trail: collections.deque[np.ndarray] = collections.deque()   # [n, e, err]
+        self._trail_len = 0.0
+        self.trail_version = 0
+        self.version = 0             # bumps whenever what is shown changes
+        self._rate: collections.deque[tuple[float, float]] = collections.deque()
+        self.sample_every = 1
+        self.cfg = with_period(self.user_cfg, self.period())
+        self.sim = sim.Simulation(self.cfg)
+        self._new_run()
+
+    # ----------------------------------------------------------------- state
+    @property
+    def t(self) -> float:
+        return self.sim.t
+
+    @property
+    def h(self) -> float:
+        return self.sim.h
+
+    @property
+    def playing(self) -> bool:
+        return not (self.paused or self.waiting or self.error is not None)
+
+    def period(self) -> float:
+        """h (s) for the fixed choice, else for the speed."""
+        if self.h_fixed is not None:
+            return self.h_fixed
+        return control_period_for(self.speed)
+
+    def snapshot(self) -> Snapshot:
+        s = self.sim
+        nan = np.full(3, np.nan)
+        if s.k == 0:
+            e = np.array(self.cfg.eta0, float)
+            return Snapshot(s.t, 0, s.h, e, nan.copy(), *(nan.copy() for _ in range(7)))
+        return Snapshot(s.t, s.k, s.h, *(s.row(n) for n in SAMPLED))
+
+    @property
+    def measured_speed(self) -> float:
+        """Simulated s per wall s over the last ~2 s of play (0 when not playing)."""
+        if not self.playing or len(self._rate) < 2:
+            return 0.0
+        (w0, t0), (w1, t1) = self._rate[0], self._rate[-1]
+        return (t1 - t0) / (w1 - w0) if w1 - w0 > 0.2 and t1 >= t0 else 0.0
+
+    # ----------------------------------------------------------------- controls
+    def release(self) -> None:
+        """End the wait at t = 0 (the first page has connected)."""
+        if self.waiting:
+            self.waiting = False
+            self._anchor_now()
+            self._touch()
+
+    def play(self) -> None:
+        if self.error is not None:
+            self.note = "stopped by an error: press Reset first"
+            self._touch()
+            return
+        self.waiting = False
+        self.paused = False
+        self._anchor_now()
+        self._touch()
+
+    def pause(self) -> None:
+        self.paused = True
+        self._rate.clear()
+        self._touch()
+
+    def step(self, n: int = 1) -> int:
+        """Advance n control periods and pause; returns the steps done."""
+        self.paused = True
+        self.waiting = False
+        self._rate.clear()
+        if self.error is not None:
+            self._touch()
+            return 0
+        done = self.advance_steps(max(1, int(n)))
+        self._touch()
+        return done
+
+    def reset(self) -> None:
+        """Back to t = 0 with the pending gains applied; clears notes and the error."""
+        if self.pending:
+            over = {f"gains.{k}": v for k, v in self.pending.items()}
+            self.user_cfg = config.apply_overrides(self.user_cfg, over)
+            self.pending.clear()
+        self.cfg = with_period(self.user_cfg, self.period())
+        self.sim = sim.Simulation(self.cfg)
+        self.error = None
+        self.note = ""
+        self.gains_note = ""
+        self._new_run()
+
+    def set_speed(self, speed: Any) -> None:
+        """New target speed; when it implies another h, continue with it from now."""
+        v = check_speed(speed)
+        self.speed = v
+        self._rate.clear()
+        self._anchor_now()
+        h = self.period()
+        if self.h_fixed is None and abs(h - self.sim.h) > 1e-12:
+            self._switch_period(h)
+        self._touch()
+
+    def set_control_period(self, h: float | None) -> None:
+        """Fix h (s), or None for the automatic choice; applies at once (continuing)."""
+        if h is not None:
+            cfg = with_period(self.user_cfg, float(h))   # validated by Config
+            del cfg
+        self.h_fixed = None if h is None else float(h)
+        if abs(self.period() - self.sim.h) > 1e-12:
+            self._switch_period(self.period())
+        self._touch()
+
+    def set_scenario(self, name: str) -> None:
+        new = config.scenario(name)
+        self.user_cfg = config.apply_overrides(new, {"controller": self.user_cfg.controller})
+        self.pending.clear()
+        self.reset()
+
+    def set_controller(self, name: str) -> None:
+        self.user_cfg = config.apply_overrides(self.user_cfg, {"controller": name})
+        self.pending.clear()
+        self.reset()
+
+    def set_reference_kind(self, kind: str) -> None:
+        """Switch the reference kind (``reference.KINDS``); resets the run."""
+        self.user_cfg = config.apply_overrides(self.user_cfg, {"reference.kind": kind})
+        self.pending.clear()
+        self.reset()
+
+    def set_options(self, overrides: dict[str, Any]) -> None:
+        """Wind / current / saturation fields now: a new Simulation continuing the state.
+
+        Raises ``ConfigError`` (nothing changed) for another field or a refused value."""
+        for key in overrides:
+            if key.split(".")[0] not in LIVE_KEYS:
+                raise ConfigError(key, "only wind.*, current.* and saturation.* apply live")
+        user = config.apply_overrides(self.user_cfg, overrides)
+        cfg = config.apply_overrides(self.cfg, overrides)
+        self.user_cfg = user
+        what = ", ".join(f"{k} = {fmt_value(v)}" for k, v in overrides.items())
+        if self.error is None:
+            st = self.sim.get_state()
+            new = sim.Simulation(cfg)
+            new.set_state(st)
+            self.sim, self.cfg = new, cfg
+            self.note = f"applied {what}"
+        else:   # a failed run is not continued: the change applies on Reset
+            self.note = f"{what}: applies on Reset"
+        self._touch()
+
+    def stage_gain(self, name: str, value: Any) -> None:
+        """Stage a gain of the selected controller for the next Reset (checked now by the
+        gains dataclass; ``ConfigError`` leaves the staged set unchanged)."""
+        trial = dict(self.pending)
+        if value == getattr(self.user_cfg.gains, name):
+            trial.pop(name, None)
+        else:
+            trial[name] = value
+        config.apply_overrides(self.user_cfg, {f"gains.{k}": v for k, v in trial.items()})
+        self.pending = trial
+        self._touch()
+
+    def set_chart_window(self, window: float) -> None:
+        w = float(window)
+        if not (1.0 <= w <= 3600.0):
+            raise ConfigError("chart window", "must be in [1, 3600] s", window)
+        self.chart_window = w
+        self._set_sample_every()
+        self._touch()
+
+    # ----------------------------------------------------------------- advancing
+    def advance_for(self, sim_seconds: float) -> int:
+        """Advance about ``sim_seconds`` of simulated time (at least one step)."""
+        if not self.playing:
+            return 0
+        return self.advance_steps(max(1, int(round(sim_seconds / self.sim.h))))
+
+    def advance_paced(self, frame_end: float, deadline: float) -> int:
+        """Advance towards t_anchor + speed (frame_end − wall_anchor), stopping at the wall
+        clock ``deadline``; more than 0.5 s behind, drop the lost time (no burst)."""
+        if not self.playing:
+            return 0
+        aw, at = self._anchor
+        target = at + self.speed * (frame_end - aw)
+        h = self.sim.h
+        n_left = int(math.floor((target - self.sim.t) / h + 1e-9))
+        done = 0
+        while n_left > 0 and self._clock() < deadline and self.error is None:
+            m = self.advance_steps(min(n_left, self.sample_every))
+            if m == 0:
+                break
+            n_left -= m
+            done += m
+        if target - self.sim.t > 0.5 * self.speed:
+            self._anchor = (frame_end, self.sim.t)
+        self._rate.append((frame_end, self.sim.t))
+        while len(self._rate) > 2 and self._rate[-1][0] - self._rate[0][0] > RATE_SPAN:
+            self._rate.popleft()
+        return done
+
+    def advance_steps(self, n: int) -> int:
+        """Advance n control periods in sample-aligned chunks; returns the steps done.
+        A ``SimulationError`` pauses the session and is kept in ``error``."""
+        done = 0
+        s = self.sim
+        while done < n and self.error is None:
+            m = min(n - done, self.sample_every - s.k % self.sample_every)
+            try:
+                s.advance(m)
+            except SimulationError as exc:
+                self.fail(str(exc))
+                break
+            done += m
+            if s.k % self.sample_every == 0:
+                self._take_sample()
+        if done:
+            self._touch()
+        return done
+
+    def fail(self, message: str) -> None:
+        self.error = message
+        self.paused = True
+        self._touch()
+
+    # ----------------------------------------------------------------- internals
+    def _touch(self) -> None:
+        self.version += 1
+
+    def _anchor_now(self) -> None:
+        self._anchor = (self._clock(), self.sim.t)
+        self._rate.clear()
+
+    def _switch_period(self, h: float) -> None:
+        if self.error is not None:
+            return   # applies with the next Reset
+        old_h = self.sim.h
+        cfg = with_period(self.cfg, h)
+        try:
+            self.sim = continue_with_period(self.sim, cfg)
+        except SimulationError as exc:
+            self.fail(str(exc))
+            return
+        self.cfg = cfg
+        self._set_sample_every()
+        self._anchor_now()
+        self.note = f"h {old_h * 1e3:g} → {h * 1e3:g} ms at t = {self.sim.t:.3f} s"
+
+    def _set_sample_every(self) -> None:
+        n = int(round(self.chart_window / (CHART_COLUMNS * PER_COLUMN) / self.sim.h))
+        self.sample_every = max(1, n if n % 2 == 1 else n + 1)
+
+    def _new_run(self) -> None:
+        self.run_index += 1
+        self._set_sample_every()
+        self.samples.clear()
+        if self.fresh is not None:
+            self.fresh = []
+        self.trail.clear()
+        self._trail_len = 0.0
+        self.trail_version += 1
+        self._anchor_now()
+        self._touch()
+
+    def _take_sample(self) -> None:
+        s = self.sim
+        row = np.full(sim.N_COLS, np.nan)
+        row[0] = s.t
+        for name in SAMPLED:
+            c = sim.COL[name]
+            row[c:c + 3] = s.row(name)
+        self.samples.append(row)
+        while self.samples and self.samples[0][0] < row[0] - self.chart_window:
+            self.samples.popleft()
+        if self.fresh is not None:
+            self.fresh.append(row)
+        c, ce = sim.COL["eta"], sim.COL["S1"]
+        p = row[c:c + 2]
+        err = float(np.hypot(row[ce], row[ce + 1]))
+        tr = self.trail
+        if tr:
+            d = float(np.hypot(*(p - tr[-1][:2])))
+            if d < TRAIL_SPACING:
+                return
+            self._trail_len += d
+        tr.append(np.array([p[0], p[1], err]))
+        while len(tr) > 2 and self._trail_len > TRAIL_LENGTH:
+            a = tr.popleft()
+            self._trail_len -= float(np.hypot(*(tr[0][:2] - a[:2])))
+        self.trail_version += 1
+
+    def samples_array(self) -> np.ndarray:
+        """The chart window's samples, (N, sim.N_COLS)."""
+        if not self.samples:
+            return np.empty((0, sim.N_COLS))
+        return np.array(self.samples)
+
+    def take_fresh(self) -> np.ndarray:
+        """Rows sampled since the last call (``fresh`` must be a list: recording on)."""
+        rows = self.fresh or []
+        self.fresh = []
+        return np.array(rows) if rows else np.empty((0, sim.N_COLS))
+
+
+def fmt_value(v: Any) -> str:
+    if isinstance(v, tuple | list):
+        return "(" + ", ".join(f"{x:g}" for x in v) + ")"
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def sat_flags(tau: np.ndarray, tau_cmd: np.ndarray, cfg: Config) -> list[str]:
+    """Per axis: '' (inside the limits, or unknown), 'max' or 'min' (clipped), from τ
+    applied against ν̂ commanded (eq. 38)."""
+    if not cfg.saturation.enabled:
+        return ["", "", ""]
+    out = []
+    for i in range(3):
+        a, c = float(tau[i]), float(tau_cmd[i])
+        if not (math.isfinite(a) and math.isfinite(c)) or abs(a - c) <= 1e-9 * max(1.0, abs(c)):
+            out.append("")
+        else:
+            out.append("max" if c > a else "min")
+    return out
