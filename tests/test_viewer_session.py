@@ -1,0 +1,227 @@
+"""The viewer's session without any server: waiting at t = 0, play/pause/step/reset, speed
+changes across control-period tiers (t continuity), live options, pending gains, pacing and
+the measured speed, the sample ring, the trail, and the panel's pure functions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ftsmc_mj import config, sim
+from ftsmc_mj.validation import ConfigError
+from ftsmc_mj.viewer import panel, scene, session
+from ftsmc_mj.viewer.session import Session
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+@pytest.fixture
+def s():
+    return Session(config.scenario("paper-4.2"), speed=20.0, clock=FakeClock())
+
+
+def test_waits_at_zero_until_released(s):
+    assert s.waiting and not s.playing and s.t == 0.0
+    assert s.advance_for(1.0) == 0 and s.t == 0.0
+    snap = s.snapshot()
+    assert not snap.has_row and np.array_equal(snap.eta, config.scenario("paper-4.2").eta0)
+    assert math.isnan(snap.S1[0])
+    s.release()
+    assert s.playing
+    s.advance_for(0.5)
+    assert s.t == pytest.approx(0.5)
+    paused = Session(speed=20.0, paused=True, clock=FakeClock())
+    paused.release()
+    assert not paused.playing and paused.advance_for(1.0) == 0
+
+
+def test_step_and_snapshot_equal_the_simulation(s):
+    s.step(7)
+    assert s.paused and s.sim.k == 7 and s.t == pytest.approx(7 * s.h)
+    snap = s.snapshot()
+    for name in session.SAMPLED:
+        assert np.array_equal(getattr(snap, name), s.sim.row(name)), name
+    # a script doing the same 7 steps sees the same state (the session does not perturb it)
+    ref = sim.Simulation(session.with_period(config.scenario("paper-4.2"), s.h))
+    ref.advance(7)
+    assert np.array_equal(ref.row("eta"), snap.eta) and np.array_equal(ref.row("tau"), snap.tau)
+
+
+def test_sample_aligned_advancing_is_bit_identical_to_a_script(s):
+    s.release()
+    s.advance_for(2.0)
+    ref = sim.Simulation(session.with_period(config.scenario("paper-4.2"), s.h))
+    ref.advance(s.sim.k)
+    for name in ("eta", "nu", "S1", "S2", "D_hat", "tau"):
+        assert np.array_equal(s.sim.row(name), ref.row(name)), name
+    assert s.sample_every % 2 == 1
+    rows = s.samples_array()
+    steps = np.rint(rows[:, 0] / s.h).astype(int)
+    assert np.all(steps % s.sample_every == 0)
+
+
+def test_speed_change_across_a_tier_continues_with_t_continuous(s):
+    """20× (h = 1 ms) → 200× (h = 10 ms) at t = 1.234 s: the old run goes on to t* = 1.240 s
+    (the first multiple of 10 ms), the new one starts there with k' = 124 (t = k' h'), and
+    the state does not jump: 2 s later (still in the transient) it is within 1 cm / 1e-3 rad
+    of a run that stayed at 1 ms, while the ship moved 0.75 m and a t mapped wrong (k kept:
+    t = 12.4 s) would put the reference 4 m away."""
+    s.release()
+    s.step(1234)
+    s.play()
+    eta_before = s.sim.row("eta")
+    s.set_speed(200.0)
+    assert s.h == 0.01 and s.cfg.plant.timestep == 0.01
+    assert s.sim.k == 124 and s.t == pytest.approx(1.24, abs=1e-12)
+    assert np.linalg.norm(s.sim.row("eta")[:2] - eta_before[:2]) < 0.1   # 6 steps later
+    assert "h 1 → 10 ms" in s.note
+    s.advance_steps(200)
+    assert s.t == pytest.approx(3.24, abs=1e-9)
+    ref = sim.Simulation(config.scenario("paper-4.2"))
+    ref.advance(3240)
+    d = s.sim.row("eta") - ref.row("eta")
+    assert np.all(np.abs(d[:2]) < 1e-2) and abs(d[2]) < 1e-3, d
+    # and back down: every multiple of 10 ms is one of 1 ms, t is kept exactly
+    k = s.sim.k
+    s.set_speed(5.0)
+    assert s.h == 0.001 and s.sim.k == 10 * k and s.t == pytest.approx(3.24, abs=1e-12)
+
+
+def test_period_change_needing_one_more_step():
+    s = Session(speed=20.0, control_period=0.005, clock=FakeClock())
+    s.step(3)                                   # t = 15 ms: not a multiple of 10 ms
+    s.set_control_period(0.01)
+    assert s.h == 0.01 and s.sim.k == 2 and s.t == pytest.approx(0.02, abs=1e-12)
+    with pytest.raises(ConfigError):
+        s.set_control_period(2.0)               # Config: h in [1e-5, 1] s
+    assert s.h == 0.01 and s.h_fixed == 0.01
+
+
+def test_reset_clears_state_notes_and_applies_pending_gains(s):
+    s.release()
+    s.advance_for(2.0)
+    s.set_options({"wind.speed": 25.0})
+    assert s.note.startswith("applied wind.speed = 25")
+    s.stage_gain("delta", (50.0, 50.0, 50.0))
+    assert s.cfg.ftsmc.delta == (60.0, 60.0, 60.0)   # the running run is untouched
+    assert s.samples and s.trail
+    run = s.run_index
+    s.reset()
+    assert s.t == 0.0 and s.note == "" and s.error is None and not s.pending
+    assert s.cfg.ftsmc.delta == (50.0, 50.0, 50.0) and s.cfg.wind.speed == 25.0
+    assert not s.samples and not s.trail and s.run_index == run + 1
+    assert not s.snapshot().has_row
+
+
+def test_live_option_continues_the_state_and_refusals_change_nothing(s):
+    s.step(500)
+    t, eta = s.t, s.sim.row("eta")
+    s.set_options({"saturation.enabled": False})
+    assert s.t == t and np.array_equal(s.sim.row("eta"), eta) and not s.cfg.saturation.enabled
+    with pytest.raises(ConfigError):
+        s.set_options({"wind.speed": -1.0})
+    with pytest.raises(ConfigError):
+        s.set_options({"gains.delta": 1.0})       # gains are not live
+    assert s.cfg.wind.speed == config.scenario("paper-4.2").wind.speed
+
+
+def test_gains_are_checked_by_their_dataclass(s):
+    with pytest.raises(ConfigError, match="odd"):
+        s.stage_gain("p", 4)
+    assert "p" not in s.pending
+    with pytest.raises(ConfigError):
+        s.stage_gain("s1_floor", 2.0)             # FTSMCGains: (0, 1]
+    kinds = {name: kind for name, kind, _ in panel.gain_fields(s.user_cfg.gains)}
+    assert kinds["delta"] == "diag" and kinds["p"] == "int" and kinds["singular"] == "text"
+
+
+def test_paced_advance_reaches_the_speed_and_measures_it():
+    clock = FakeClock()
+    s = Session(speed=20.0, wait=False, clock=clock)
+    s.play()
+    start = clock.now
+    for i in range(1, 61):                      # 2 s of 30 Hz frames
+        clock.now = start + i / 30.0
+        s.advance_paced(clock.now, deadline=clock.now + 1.0)
+    assert s.t == pytest.approx(40.0, abs=2 * s.h)
+    assert s.measured_speed == pytest.approx(20.0, rel=0.02)
+    s.pause()
+    assert s.measured_speed == 0.0
+
+
+def test_samples_cover_the_window_and_the_trail_is_capped(monkeypatch):
+    assert session.TRAIL_LENGTH < 2 * math.pi * 150.0     # shorter than a lap of the circle
+    monkeypatch.setattr(session, "TRAIL_LENGTH", 50.0)    # 300 s at 0.375 m/s: 112 m travelled
+    s = Session(speed=100.0, wait=False, clock=FakeClock())
+    s.set_chart_window(30.0)
+    s.advance_for(300.0)
+    rows = s.samples_array()
+    assert rows[-1, 0] - rows[0, 0] <= 30.0 and rows[-1, 0] > 299.0
+    assert len(rows) >= 0.9 * session.CHART_COLUMNS * session.PER_COLUMN
+    tr = np.array(s.trail)
+    length = np.hypot(*np.diff(tr[:, :2], axis=0).T).sum()
+    assert 45.0 < length <= 50.0
+    assert np.hypot(*(tr[-1, :2] - s.sim.row("eta")[:2])) < 1.0   # it ends at the ship
+    c = scene.trail_colors(tr[:, 2])
+    assert c.shape == (len(tr), 3) and c.dtype == np.uint8
+
+
+def test_envelope_keeps_min_and_max_of_every_column():
+    """A ±1 signal switching every step, sampled 6 per column: every column's envelope is
+    exactly [−1, 1] (a strided sample of it would show a constant or a slow wave)."""
+    t = np.arange(0, 30.0, 0.001)
+    v = np.where(np.arange(len(t)) % 2 == 0, 1.0, -1.0)[:, None] * [1.0, 2.0, 3.0]
+    x, y = panel.envelope(t, v, t[-1], 30.0, 300)
+    assert len(x) == 600 and np.all(np.diff(x) > 0)
+    assert np.allclose(y[0::2], [-1, -2, -3]) and np.allclose(y[1::2], [1, 2, 3])
+    # only the last window is kept, columns aligned to multiples of window / columns
+    x2, _ = panel.envelope(t, v, t[-1], 10.0, 100)
+    assert x2[0] >= 19.9 and np.allclose((x2[0::2] / 0.1) % 1.0, 0.25)
+
+
+def test_nan_channels_read_as_na_and_charts_cope(s):
+    s.step(10)
+    snap = s.snapshot()
+    snap.D_hat[:] = np.nan                      # a controller without an observer
+    snap.S2[:] = np.nan
+    text = panel.readout_markdown(snap, s.cfg)
+    assert "| D̃ | n/a | n/a | n/a |" in text
+    rows = s.samples_array()
+    rows[:, sim.COL["D_hat"]:sim.COL["D_hat"] + 3] = np.nan
+    data = panel.chart_data(rows, 30.0, s.cfg)
+    assert all(np.all(np.isnan(y)) for y in data["D_tilde"][1:])
+    assert np.all(np.isfinite(data["S1"][1]))
+    s1nan = s.snapshot()
+    s1nan.S1[:] = np.nan
+    assert "n/a" in scene.label_text(s1nan)
+
+
+def test_readouts_after_reset_show_no_stale_values(s):
+    s.step(100)
+    assert "S1 |" in panel.readout_markdown(s.snapshot(), s.cfg)
+    s.reset()
+    text = panel.readout_markdown(s.snapshot(), s.cfg)
+    assert "no control step yet" in text and "S1" not in text
+    assert scene.label_text(s.snapshot()).startswith("t = 0.0 s")
+
+
+def test_status_shows_the_measured_speed_and_waiting(s):
+    assert "waiting at t = 0" in panel.status_markdown(s, 0)
+    s.release()
+    assert "running" in panel.status_markdown(s, 1) and "target 20×" in panel.status_markdown(
+        s, 1)
+
+
+def test_control_period_tiers():
+    assert [session.control_period_for(v) for v in (1, 40, 41, 100, 101, 500)] == [
+        0.001, 0.001, 0.005, 0.005, 0.01, 0.01]
+    with pytest.raises(ConfigError):
+        Session(speed=1e4)
