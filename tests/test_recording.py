@@ -1,0 +1,155 @@
+"""The rerun writer: min/max decimation (no false waveform), every row when the run is short,
+τ as a fraction of its limit, a path that grows with time, the blueprint (sim_time, tracking),
+read back with rerun's own reader."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from ftsmc_mj import recording, sim
+
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+
+
+def _seconds(col) -> np.ndarray:
+    a = col.to_numpy()
+    return a.astype("timedelta64[ns]").astype(np.int64) * 1e-9 if a.dtype.kind == "m" else a
+
+
+def read(path) -> dict[str, list[tuple[np.ndarray, object]]]:
+    """entity → [(sim_time seconds, record batch)] of every time-indexed chunk."""
+    out: dict[str, list] = {}
+    for ch in RrdReader(str(path)).stream():
+        rb = ch.to_record_batch()
+        if "sim_time" in rb.schema.names:
+            out.setdefault(ch.entity_path.lstrip("/"), []).append(
+                (_seconds(rb.column("sim_time")), rb))
+    return out
+
+
+def scalars(chunks) -> tuple[np.ndarray, np.ndarray]:
+    t = np.concatenate([c[0] for c in chunks])
+    v = np.concatenate([np.array([np.asarray(x, float) for x in c[1].column(
+        "Scalars:scalars").to_pylist()]) for c in chunks])
+    o = np.argsort(t, kind="stable")
+    return t[o], v[o]
+
+
+def test_minmax_buckets_show_the_band_of_a_switching_signal():
+    """A sign term switching with a period of 2.178 steps (not exactly every step, as after
+    the observer converges): strided samples (every 11th) draw a slow false wave (20 samples
+    long); the min/max of each bucket is exactly [−1, 1] everywhere."""
+    k = np.arange(20_000)
+    v = np.sign(np.sin(2 * np.pi * k * 5.05 / 11 + 0.1))[:, None]
+    t = k * 1e-3
+    strided = v[::11, 0]
+    assert np.ptp(np.convolve(strided, np.ones(5) / 5, "valid")) > 0.5   # the false wave
+    tt, vv = recording.minmax_decimate(t, v, 10)
+    assert len(tt) == 2 * 2000 and np.all(np.diff(tt) > 0)
+    assert np.all(vv[0::2] == -1.0) and np.all(vv[1::2] == 1.0)
+    # NaN columns (a controller without that channel) stay NaN, others unaffected
+    w = np.c_[v, np.full(len(v), np.nan)]
+    _, ww = recording.minmax_decimate(t, w, 10)
+    assert np.all(np.isnan(ww[:, 1])) and np.all(np.abs(ww[:, 0]) == 1.0)
+
+
+def test_yaw_quaternion_orders_and_rotation():
+    psi = np.array([0.0, 0.7, -2.0])
+    xyzw = recording.yaw_quaternion(psi)
+    wxyz = recording.yaw_quaternion(psi, scalar_first=True)
+    assert np.allclose(xyzw[:, [3, 0, 1, 2]], wxyz)
+    # rotating the bow (body x) by ψ about +z (down) gives [cos ψ, sin ψ, 0] in NED
+    for q, p in zip(wxyz, psi):
+        w, x, y, z = q
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        assert np.allclose(R @ [1, 0, 0], [np.cos(p), np.sin(p), 0.0])
+
+
+@pytest.fixture(scope="module")
+def long_run(run_cached):
+    return run_cached("paper-4.2", duration=25.0)     # 25 000 rows > FULL_ROWS
+
+
+def test_long_run_file_holds_bucket_minmax_limits_and_a_growing_path(long_run, tmp_path):
+    r = long_run
+    assert len(r.t) > recording.FULL_ROWS
+    b = recording.rrd_stride(r)
+    assert b == 10                                    # 1 kHz, 100 buckets per second
+    path = tmp_path / "run.rrd"
+    recording.write_rrd(r, path)
+    got = read(path)
+    n = len(r.t) // b
+    t, v = scalars(got["surface/S2"])
+    assert np.allclose(t[0::2], r.t[::b][:n], atol=1e-9)
+    blocks = r.S2[: n * b].reshape(n, b, 3)
+    assert np.array_equal(v[0::2], blocks.min(axis=1))
+    assert np.array_equal(v[1::2], blocks.max(axis=1))
+    # τ as a fraction of its limit: within [−1, 1] when saturated, and = τ / τ_max at maxima
+    _, f = scalars(got["limit/tau"])
+    assert np.all(np.abs(f) <= 1.0 + 1e-12)
+    hi = r.tau[: n * b].reshape(n, b, 3).max(axis=1)
+    expect = np.where(hi >= 0, hi / np.array(r.config.saturation.tau_max),
+                      hi / -np.array(r.config.saturation.tau_min))
+    assert np.allclose(f[1::2], expect)
+    # the path: segments, each logged at the time of its last point, growing with time
+    segs = sorted(k for k in got if k.startswith("world/path/"))
+    assert len(segs) == recording.PATH_SEGMENTS
+    times = [float(got[k][0][0][0]) for k in segs]
+    assert np.all(np.diff(times) > 0) and times[-1] == pytest.approx(r.t[-1])
+    last = got[segs[-1]][0][1].column("LineStrips3D:strips").to_pylist()[0][0]
+    assert np.allclose(np.asarray(last[-1], float)[:2], r.eta[-1, :2])
+
+
+def test_short_run_logs_every_row(run_cached, tmp_path):
+    r = run_cached("paper-4.2", duration=3.0)
+    assert recording.rrd_stride(r) == 1
+    path = tmp_path / "short.rrd"
+    recording.write_rrd(r, path)
+    t, v = scalars(read(path)["observer/D_tilde"])
+    assert np.allclose(t, r.t) and np.array_equal(v, r.D_hat - r.D_true)
+
+
+def test_blueprint_opens_on_sim_time_with_a_tracking_view(tmp_path):
+    p = tmp_path / "bp.rbl"
+    recording.blueprint("run2").save("ftsmc_mj", p)
+    rd = RrdReader(str(p))
+    text = []
+    for ch in rd.stream(store=rd.blueprints()[0]):
+        rb = ch.to_record_batch()
+        text.append(str({n: rb.column(n).to_pylist() for n in rb.schema.names
+                         if ":" in n}))
+    blob = "\n".join(text)
+    assert "'TimePanelBlueprint:timeline': [['sim_time']]" in blob
+    assert "'/run2/tracking'" in blob and "'/run2/limit'" in blob
+    assert "/control'" not in blob          # no view mixes N with N·m
+
+
+def test_writer_takes_rows_with_only_some_channels(tmp_path):
+    """The viewer's rows hold only the channels it samples (the others NaN): the writer logs
+    those, in blocks, under a prefix."""
+    import rerun as rr
+
+    from ftsmc_mj import config
+
+    cfg = config.scenario("calm")
+    rows = np.full((40, sim.N_COLS), np.nan)
+    rows[:, 0] = np.arange(40) * 0.01
+    for name in ("eta", "eta_d", "S1", "tau"):
+        c = sim.COL[name]
+        rows[:, c:c + 3] = np.random.default_rng(0).normal(size=(40, 3))
+    path = tmp_path / "v.rrd"
+    with rr.RecordingStream("t") as rec:
+        rec.save(str(path))
+        w = recording.RunWriter(rec, cfg, prefix="run0", bucket=4,
+                                channels=("eta", "eta_d", "S1", "tau"))
+        w.add(rows[:20])
+        w.add(rows[20:])
+    got = read(path)
+    assert "run0/surface/S1" in got and "run0/observer/D_hat" not in got
+    t, v = scalars(got["run0/surface/S1"])
+    assert len(t) == 20 and np.array_equal(v[1::2], rows[:, 25:28].reshape(10, 4, 3).max(1))
+    assert sum(k.startswith("run0/world/path/") for k in got) == 2
