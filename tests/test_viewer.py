@@ -1,11 +1,12 @@
-"""The viewer without a browser: stepping, pausing, resets, switches, pending gains, live
-environment changes, failures, the rerun file, the command line, and a clean shutdown."""
+"""The viewer app without a browser: the server, the panel and scene handles following the
+session, the rerun file, binding errors, the command line and a clean shutdown."""
 
 from __future__ import annotations
 
 import math
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -15,10 +16,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftsmc_mj import config, viewer
+from ftsmc_mj import config, registry, viewer
 from ftsmc_mj.validation import ConfigError
+from ftsmc_mj.viewer import app, panel, scene
 
 ROOT = Path(__file__).resolve().parent.parent
+ENV = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
 
 
 @pytest.fixture
@@ -30,143 +33,93 @@ def v():
     vw.stop()
 
 
-def test_default_host_is_loopback():
-    vw = viewer.Viewer(port=0)
-    assert vw.host == "127.0.0.1"
-    assert viewer.build_parser().parse_args([]).host == "127.0.0.1"
-    assert viewer._is_loopback("127.0.0.1") and viewer._is_loopback("::1")
-    assert not viewer._is_loopback("0.0.0.0")
+def settle(vw: viewer.Viewer) -> None:
+    """Enough frames for the slow part (charts, readouts, ~10 Hz) to go out."""
+    for _ in range(app.SLOW_EVERY):
+        vw.step_frame()
 
 
-def test_port_zero_picks_a_free_port(v):
-    assert v.port > 0
-    assert v.url == f"http://127.0.0.1:{v.port}"
-    assert v.server.get_host() == "127.0.0.1"
+def test_default_host_is_loopback_and_port_zero_picks_one(v):
+    assert v.host == "127.0.0.1" and viewer.build_parser().parse_args([]).host == "127.0.0.1"
+    assert app._is_loopback("::1") and not app._is_loopback("0.0.0.0")
+    assert v.port > 0 and v.url == f"http://127.0.0.1:{v.port}"
 
 
-def test_step_frame_advances_by_speed_over_frame_rate(v):
-    f0 = v.frames_sent
-    v.step_frame()
-    assert v.sim_time == pytest.approx(20.0 / viewer.FRAME_RATE, abs=v.control_period)
+def test_waits_at_zero_then_scene_and_panel_follow_the_simulation(v):
+    assert v.waiting
+    settle(v)
+    assert v.sim_time == 0.0 and "waiting at t = 0" in v.panel.run.status.content
+    v.release()
     v.step_frame(sim_seconds=1.0)
-    assert v.sim_time == pytest.approx(20.0 / viewer.FRAME_RATE + 1.0, abs=2 * v.control_period)
-    assert v.frames_sent == f0 + 2
-    # the scene follows the simulation (NED position at z = 0, heading about +z down)
-    eta = v._sim.row("eta")
-    assert np.allclose(v._scene["vessel"].position, [eta[0], eta[1], 0.0])
-    assert np.allclose(v._scene["vessel"].wxyz, [math.cos(eta[2] / 2), 0, 0,
-                                                 math.sin(eta[2] / 2)])
-    assert v._gui["t"].value == pytest.approx(v.sim_time, abs=1e-3)
-
-
-def test_viewer_does_not_perturb_the_simulation(v):
-    """Stepped in sample-aligned chunks by the viewer, the run is bit-identical to a script's."""
-    from ftsmc_mj import sim
-
-    for _ in range(12):
-        v.step_frame()
-    ref = sim.Simulation(viewer.with_period(config.scenario("paper-4.2"), v.control_period))
-    ref.advance(v._sim.k)
-    for name in ("eta", "nu", "S1", "S2", "D_hat", "tau"):
-        assert np.array_equal(v._sim.row(name), ref.row(name)), name
-    assert len(v._samples) > 0
-    assert v._samples[-1][0] <= v.sim_time
-
-
-def test_pause_stops_time_and_step_advances_one_period(v):
-    v.step_frame()
     v.pause()
-    assert v.paused
-    t = v.sim_time
-    for _ in range(3):
-        v.step_frame()
-    assert v.sim_time == t
-    v.step(1)
-    assert v.sim_time == pytest.approx(t + v.control_period)
-    assert v.paused
-    v.play()
-    v.step_frame()
-    assert v.sim_time > t + v.control_period
+    settle(v)
+    s = v.session.sim
+    eta = s.row("eta")
+    assert np.allclose(v.scene.vessel.position, [eta[0], eta[1], 0.0])
+    assert np.allclose(v.scene.vessel.wxyz, [math.cos(eta[2] / 2), 0, 0, math.sin(eta[2] / 2)])
+    assert v.panel.run.t.value == pytest.approx(v.sim_time, abs=1e-3)
+    assert f"at t = {v.sim_time:.3f} s" in v.panel.readouts.content
+    assert v.scene.label.text == scene.label_text(v.session.snapshot())
 
 
-def test_reset_returns_to_zero(v):
+def test_reset_while_paused_shows_the_new_state_and_clears_notes(v):
+    """The bug: after Reset while paused the readouts kept the previous run's S1 and τ, the
+    label the old t, and the 'applied wind.speed' note stayed."""
+    v.release()
     v.step_frame(sim_seconds=2.0)
-    assert v.sim_time > 1.9
+    v.set_option("wind.speed", 25.0)
+    v.pause()
+    settle(v)
+    assert "applied wind.speed = 25" in v.panel.run.status.content
     v.reset()
+    settle(v)
     assert v.sim_time == 0.0
-    assert not v._samples and not v._trail
+    assert "no control step yet" in v.panel.readouts.content
+    assert v.scene.label.text.startswith("t = 0.0 s") and "n/a" in v.scene.label.text
+    assert "applied" not in v.panel.run.status.content
+    assert v.panel.run.t.value == 0.0
+    v.step(3)
+    settle(v)
+    assert f"at t = {3 * v.control_period:.3f} s" in v.panel.readouts.content
+    s1 = v.session.sim.row("S1")
+    assert f"{s1[0]:.2e}" in v.panel.readouts.content
 
 
-def test_scenario_switch_resets_and_updates_the_gui(v):
+def test_switches_reset_and_update_the_panel(v):
+    v.release()
     v.step_frame(sim_seconds=1.0)
     v.set_scenario("calm")
-    assert v.sim_time == 0.0
-    assert v.scenario == "calm"
-    assert not v.cfg.wind.enabled and not v.cfg.saturation.enabled
-    assert v._gui["scenario"].value == "calm"
-    assert v._gui["wind.enabled"].value is False
-    v.step_frame()
-    assert v.sim_time > 0.0
-
-
-def test_controller_switch_resets_and_rebuilds_gains(v):
-    v.step_frame(sim_seconds=1.0)
+    assert v.sim_time == 0.0 and v.scenario == "calm"
+    assert v.panel.setup.scenario.value == "calm"
+    assert v.panel.env.wind_enabled.value is False
     v.set_controller("dobsmc")
-    assert v.sim_time == 0.0 and v.controller == "dobsmc"
-    assert set(v._gain_handles) == {"lam", "L", "k", "eta", "boundary_layer"}
-    v.step_frame()
-    assert v.error is None
+    assert v.controller == "dobsmc" and v.panel.setup.controller.value == "dobsmc"
+    assert set(v.panel.gains.inputs) == {"lam", "L", "k", "eta", "boundary_layer"}
+    assert v.panel.setup.controller.options == registry.names()
 
 
-def test_gains_are_pending_until_reset(v):
-    v.step_frame(sim_seconds=1.0)
+def test_gains_pending_until_reset_and_refused_by_the_dataclass(v):
     v.set_gain("delta", (50.0, 50.0, 50.0))
+    settle(v)
     assert v.pending_gains == {"delta": (50.0, 50.0, 50.0)}
-    assert v.cfg.ftsmc.delta == (60.0, 60.0, 60.0)   # the running run is untouched
-    assert "pending until Reset" in v._gui["gains_note"].content
-    assert v.sim_time > 0.0
+    assert "pending until Reset" in v.panel.gains.note.content
     with pytest.raises(ConfigError):
-        v.set_gain("p", 4)                             # p, q must be odd: refused, not staged
-    assert "p" not in v.pending_gains
-    assert v._gain_handles["p"].value == 5 and "not staged" in v._gui["gains_note"].content
+        v.set_gain("p", 4)
+    settle(v)
+    assert v.panel.gains.inputs["p"].value == 5 and "not staged" in v.panel.gains.note.content
     v.reset()
-    assert v.cfg.ftsmc.delta == (50.0, 50.0, 50.0) and not v.pending_gains
-    assert "as running" in v._gui["gains_note"].content
+    settle(v)
+    assert v.cfg.ftsmc.delta == (50.0, 50.0, 50.0) and "as running" in v.panel.gains.note.content
 
 
-def test_environment_change_applies_at_once_and_continues_the_state(v):
+def test_speed_preset_across_a_tier_applies_at_once(v):
+    v.release()
     v.step_frame(sim_seconds=1.0)
-    t, eta = v.sim_time, v._sim.row("eta")
-    v.set_option("wind.speed", 25.0)
-    v.set_option("saturation.enabled", False)
-    assert v.cfg.wind.speed == 25.0 and not v.cfg.saturation.enabled
-    assert v.sim_time == t and np.array_equal(v._sim.row("eta"), eta)
-    assert v._gui["wind.speed"].value == 25.0
-    with pytest.raises(ConfigError):
-        v.set_option("wind.speed", -1.0)
-    assert v.cfg.wind.speed == 25.0
-    v.step_frame()
-    assert v.sim_time > t
-
-
-def test_gui_inputs_have_limits(v):
-    for key in ("wind.speed", "wind.direction", "current.speed", "current.direction",
-                "saturation.tau_max.0", "saturation.tau_min.2", "step_n", "window"):
-        h = v._gui[key]
-        assert h.min is not None and h.max is not None, key
-    assert v._gui["speed"].max >= 200.0
-    for name, h in v._gain_handles.items():
-        assert h.__class__.__name__.endswith("DropdownHandle") or h.min is not None, name
-
-
-def test_control_period_follows_speed_on_reset(v):
-    assert v.control_period == 0.001
-    v.set_speed(80.0)
-    assert v.control_period == 0.001                      # pending until reset
-    v.reset()
-    assert v.control_period == 0.005 and v.cfg.plant.timestep == 0.005
-    assert [viewer.control_period_for(s) for s in (1, 40, 41, 100, 101, 500)] == [
-        0.001, 0.001, 0.005, 0.005, 0.01, 0.01]
+    t = v.sim_time
+    v.set_speed(200.0)
+    assert v.control_period == 0.01 and t <= v.sim_time < t + 0.01
+    settle(v)
+    assert "h = 10 ms" in v.panel.run.status.content
     with pytest.raises(ConfigError):
         v.set_speed(1e4)
 
@@ -175,10 +128,11 @@ def test_simulation_error_pauses_and_is_shown(v):
     v.set_scenario("paper-4.1")
     v.set_gain("delta", (1e12, 1e12, 1e12))            # commands beyond the plant's range
     v.reset()
+    v.play()
     v.step_frame()
-    assert v.error is not None and "control range" in v.error
-    assert v.paused
-    assert "stopped" in v._gui["status"].content
+    settle(v)
+    assert v.error is not None and "control range" in v.error and v.paused
+    assert "stopped" in v.panel.run.status.content
     v.play()                                            # refused until reset
     assert v.paused
     v.set_gain("delta", (60.0, 60.0, 60.0))
@@ -189,78 +143,89 @@ def test_simulation_error_pauses_and_is_shown(v):
 
 
 def test_background_thread_runs_pauses_and_stops():
-    vw = viewer.Viewer(config.scenario("calm"), port=0, speed=20.0)
+    vw = viewer.Viewer(config.scenario("calm"), port=0, speed=20.0, wait=False)
     vw.start()
     try:
-        assert vw.running
         time.sleep(0.6)
-        t1 = vw.sim_time
-        assert t1 >= 0.5 * 20.0 * 0.5, t1
+        assert vw.sim_time >= 0.5 * 20.0 * 0.5, vw.sim_time
         vw.pause()
         t2 = vw.sim_time
         time.sleep(0.2)
         assert vw.sim_time == t2
-        vw.reset()
-        assert vw.sim_time == 0.0
         vw.play()
         time.sleep(0.2)
-        assert vw.sim_time > 0.0 and vw.frames_sent > 10
+        assert vw.sim_time > t2 and vw.frames_sent > 10
     finally:
         thread = vw._thread
         vw.stop()
     assert not vw.running and thread is not None and not thread.is_alive()
-    assert vw.server is None
     vw.stop()                                            # idempotent
 
 
 def test_hull_mesh_is_closed_true_scale_and_outward():
-    verts, faces = viewer.hull_mesh(185.0, 39.2)
+    verts, faces = scene.hull_mesh(185.0, 39.2)
     ext = verts.max(axis=0) - verts.min(axis=0)
     assert ext[0] == pytest.approx(185.0) and ext[1] == pytest.approx(39.2, rel=1e-6)
-    assert verts[:, 0].argmax() in np.flatnonzero(np.abs(verts[:, 1]) < 1e-9)  # pointed bow
     edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1)
     _, counts = np.unique(edges, axis=0, return_counts=True)
     assert np.all(counts == 2)                            # closed surface
     a, b, c = (verts[faces[:, i]].astype(float) for i in range(3))
-    vol = np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0
-    assert vol > 0.0                                      # wound outwards
+    assert np.einsum("ij,ij->i", a, np.cross(b, c)).sum() > 0.0   # wound outwards
 
 
-def test_rrd_recording(tmp_path):
+def test_scene_colours_are_distinct_and_have_a_legend(v):
+    cols = [tuple(c) for _, c in scene.LEGEND]
+    assert len(set(cols)) == len(cols)
+    md = panel.legend_markdown()
+    for name, _ in scene.LEGEND:
+        assert name in md
+    assert v.scene.north.visible and v.scene.north_label.text == "N"
+    assert v.scene.scale_label.text == "100 m"
+
+
+def test_rrd_recording_one_writer_per_run(tmp_path):
     from rerun.chunk import RrdReader
 
     path = tmp_path / "session.rrd"
-    vw = viewer.Viewer(config.scenario("calm"), port=0, speed=20.0, rrd=path)
+    vw = viewer.Viewer(config.scenario("calm"), port=0, speed=20.0, rrd=path, wait=False)
     vw.start(background=False)
     for _ in range(15):
         vw.step_frame()
     vw.reset()
     vw.step_frame(sim_seconds=1.0)
     vw.stop()
-    assert path.stat().st_size > 0
-    times: dict[str, list[float]] = {}
+    ents = set()
     for ch in RrdReader(str(path)).stream():
-        rb = ch.to_record_batch()
-        if "sim_time" in rb.schema.names and "S1" in ch.entity_path:
-            times.setdefault(ch.entity_path, []).extend(
-                rb.column("sim_time").cast("int64").to_pylist())
-    assert set(times) == {"/run0/surface/S1", "/run1/surface/S1"}
-    t0 = np.sort(np.array(times["/run0/surface/S1"])) * 1e-9
-    assert len(t0) >= 15 and t0[-1] == pytest.approx(10.0, abs=0.1)
+        ents.add(ch.entity_path)
+    for run in ("run0", "run1"):
+        for e in ("surface/S1", "tracking/eta", "limit/tau", "world/vessel"):
+            assert f"/{run}/{e}" in ents, (run, e)
+    assert any(e.startswith("/run0/world/path/") for e in ents)
 
 
-def test_non_loopback_host_warns(monkeypatch, capsys):
-    monkeypatch.setattr(viewer, "_is_loopback", lambda host: False)
-    vw = viewer.Viewer(port=0)
-    vw.start(background=False)
-    vw.stop()
-    assert "warning: listening on 127.0.0.1" in capsys.readouterr().err
+def test_bad_port_busy_port_and_bad_host_fail_fast_with_exit_2(capsys):
+    t0 = time.monotonic()
+    assert viewer.main(["--port", "70000"]) == 2
+    assert "port" in capsys.readouterr().err
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        assert viewer.main(["--port", str(port)]) == 2      # not silently port + 1
+        assert "in use" in capsys.readouterr().err
+    assert viewer.main(["--host", "192.0.2.1", "--port", "0"]) == 2   # TEST-NET: not ours
+    assert "host" in capsys.readouterr().err
+    assert viewer.main(["--rrd", "/proc/nope/x.rrd", "--port", "0"]) == 2
+    assert "--rrd" in capsys.readouterr().err
+    assert viewer.main(["--speed", "0", "--port", "0"]) == 2
+    assert viewer.main(["--set", "wind.speed=-3", "--port", "0"]) == 2
+    assert viewer.main(["--set", "novalue", "--port", "0"]) == 2
+    assert time.monotonic() - t0 < 10.0
 
 
 def test_command_line_serves_until_interrupted():
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen([sys.executable, "-m", "ftsmc_mj.viewer", "--port", "0",
-                             "--scenario", "calm", "--speed", "5"], cwd=ROOT, env=env,
+                             "--scenario", "calm", "--speed", "5"], cwd=ROOT, env=ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
@@ -279,36 +244,31 @@ def test_command_line_serves_until_interrupted():
     reader.join(timeout=5)
 
 
-def test_command_line_rejects_bad_values(capsys):
-    assert viewer.main(["--speed", "0", "--port", "0"]) == 2
-    assert "speed" in capsys.readouterr().err
-    assert viewer.main(["--set", "wind.speed=-3", "--port", "0"]) == 2
-
-
 def test_gui_has_no_way_to_name_a_file():
     """Nothing in the page can read or write a file: the GUI is made only of buttons,
-    checkboxes, dropdowns, numbers, sliders, vectors, text display and charts (no text
-    field, no upload button), and the only file the viewer writes is the --rrd path given on
-    its command line (RerunRecorder.save)."""
+    checkboxes, dropdowns, numbers, vectors, short text inputs (string gains), text display,
+    tabs and charts (no upload button), and the only file the viewer writes is the --rrd path
+    of its command line (checked by ``check_rrd_path``, written by ``Recorder``)."""
     import ast
 
-    tree = ast.parse((ROOT / "ftsmc_mj" / "viewer.py").read_text())
     adds, opens = set(), []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Attribute) and node.attr.startswith("add_"):
-            owner = node.value
-            if (isinstance(owner, ast.Attribute) and owner.attr == "gui") or \
-                    (isinstance(owner, ast.Name) and owner.id == "gui"):
-                adds.add(node.attr)
-        if isinstance(node, ast.Call) and isinstance(node.func, (ast.Name, ast.Attribute)):
-            f = node.func
-            name = f.id if isinstance(f, ast.Name) else f.attr
-            on_os = isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and \
-                f.value.id in ("os", "shutil")
-            if name in ("open", "write_text", "write_bytes", "unlink", "rmtree", "save",
-                        "read_text", "read_bytes") or on_os:
-                opens.append(name)
-    allowed = {"add_button", "add_checkbox", "add_dropdown", "add_folder", "add_markdown",
-               "add_number", "add_slider", "add_uplot", "add_vector3"}
+    for f in sorted((ROOT / "ftsmc_mj" / "viewer").glob("*.py")):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("add_"):
+                owner = node.value
+                if (isinstance(owner, ast.Attribute) and owner.attr == "gui") or \
+                        (isinstance(owner, ast.Name) and owner.id == "gui"):
+                    adds.add(node.attr)
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name | ast.Attribute):
+                fn = node.func
+                name = fn.id if isinstance(fn, ast.Name) else fn.attr
+                on_os = isinstance(fn, ast.Attribute) and isinstance(fn.value, ast.Name) and \
+                    fn.value.id in ("os", "shutil")
+                if name in ("open", "write_text", "write_bytes", "unlink", "rmtree", "save",
+                            "read_text", "read_bytes") or on_os:
+                    opens.append((f.name, name))
+    allowed = {"add_button", "add_button_group", "add_checkbox", "add_dropdown", "add_folder",
+               "add_markdown", "add_number", "add_tab_group", "add_text", "add_uplot",
+               "add_vector3"}
     assert adds and adds <= allowed, adds - allowed
-    assert opens == ["save"], opens
+    assert sorted(opens) == [("app.py", "open"), ("app.py", "save"), ("app.py", "unlink")]

@@ -49,6 +49,7 @@ GAIN_LABELS = {"beta": "β", "eps": "ε", "alpha1": "α1", "beta1": "β1", "delt
                "lam": "λ", "eta": "η (switching)", "s1_floor": "S1 floor",
                "boundary_layer": "boundary layer φ", "singular": "singular term"}
 CHART_HEIGHT = 150
+PANEL_WIDTH = 520          # px; the charts' pixel columns are about CHART_COLUMNS = 300 … 480
 #: chart key → (title, channel (or D_tilde, tau_frac), unit of n/e or X/Y, unit of ψ or N)
 CHARTS = {
     "S1": ("tracking error log10 |S1|", "S1", "m", "rad"),
@@ -355,7 +356,11 @@ CHART_AXES = ({}, {"scale": "y", "size": 44},
 def build_panel(server: Any, s: Session) -> Panel:
     """Create every widget (callbacks are attached by the app)."""
     gui = server.gui
-    gui.configure_theme(control_layout="fixed", control_width="large", show_share_button=False)
+    gui.configure_theme(control_width="large", show_share_button=False)
+    main = gui.main_panel
+    main = main() if callable(main) else main
+    main.dock_right()              # full height on the right: charts below the run controls
+    main.set_width(PANEL_WIDTH)
     cfg = s.user_cfg
     run = RunControls(
         buttons=gui.add_button_group("Run", ("Play", "Pause", "Step", "Reset")),
