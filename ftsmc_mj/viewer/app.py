@@ -3,7 +3,7 @@ r"""The viewer app: a viser server wiring a ``Session`` to the scene and the pan
 ``python -m ftsmc_mj.viewer [--scenario paper-4.2] [--controller ftsmc] [--host 127.0.0.1]
 [--port 8080] [--speed 20] [--rrd FILE] [--follow] [--paused]`` serves a page at
 ``http://HOST:PORT``; Ctrl-C stops it. The simulation waits at t = 0 until the first page
-connects (``session``), so the finite-time transient is on screen.
+has rendered (``session``), so the finite-time transient plays on screen.
 
 Timing. A background thread runs frames at ``frame_rate`` (30 Hz): it runs the commands the
 GUI posted, advances the session towards ``speed`` × wall time (``Session.advance_paced``),
@@ -61,8 +61,10 @@ DEFAULT_PORT = 8080
 FRAME_RATE = 30.0          # Hz, scene updates sent to the browsers
 SLOW_EVERY = 3             # charts, readouts and status every 3rd frame (~10 Hz)
 TRAIL_EVERY = 5            # the trail every 5th frame (~6 Hz)
+CHART_EVERY = 15           # charts every 15th frame while playing (2 Hz; see docs/viewer.md)
 RRD_BUCKET = 4             # samples per min/max bucket in the viewer's rerun file
 RRD_FLUSH = 1.0            # wall s between rerun blocks
+RELEASE_AFTER = 5.0        # s after a page connects, start even without its camera report
 
 
 def check_bind(host: str, port: int) -> None:
@@ -222,6 +224,7 @@ class Viewer:
         self._rec: Recorder | None = None
         self._rec_last = 0.0
         self._rec_run = -1
+        self._release_at = float("inf")
         self._t_start = time.perf_counter()
         self._last_ship = np.zeros(3)
 
@@ -485,6 +488,8 @@ class Viewer:
             try:
                 w0 = time.perf_counter()
                 self._drain_commands()
+                if self.session.waiting and time.perf_counter() >= self._release_at:
+                    self.session.release()
                 frame_end = next_t + period
                 had_error = self.session.error is not None
                 self.session.advance_paced(frame_end, deadline=frame_end - 0.004)
@@ -580,7 +585,8 @@ class Viewer:
                 self._set_md(P.run.status, pn.status_markdown(s, self.n_clients))
                 if force or s.version != self._shown_slow:
                     self._shown_slow = s.version
-                    self._update_charts()
+                    if force or self._ticks % CHART_EVERY == 0 or not s.playing:
+                        self._update_charts()
                     self._set_md(P.readouts, pn.readout_markdown(snap, s.cfg))
                     self._set_md(P.gains.note, pn.gains_markdown(s))
                     help_ = config.SCENARIO_HELP.get(s.cfg.scenario, "")
@@ -624,7 +630,20 @@ class Viewer:
 
     # ----------------------------------------------------------------- command bodies
     def _client_joined(self, client: Any) -> None:
-        self.session.release()
+        """A page connected: start the run once it has rendered (its first camera report),
+        at the latest ``RELEASE_AFTER`` s from now."""
+        if self.session.waiting:
+            self._release_at = min(self._release_at, time.perf_counter() + RELEASE_AFTER)
+            reported = threading.Event()
+
+            def first_camera(_cam: Any) -> None:
+                if not reported.is_set():
+                    reported.set()
+                    self._post(self.session.release)
+            try:
+                client.camera.on_update(first_camera)
+            except Exception:  # noqa: BLE001 - the client left already
+                pass
         if self._camera != "Orbit":
             self._apply_camera([client])
         self.session._touch()

@@ -11,6 +11,7 @@ envelope per pixel column** (``envelope``): the time axis is cut into ``CHART_CO
 columns of fixed width (window / columns, aligned to multiples of it so columns do not
 jitter), and each column gives two points, its minimum and its maximum, so a signal that
 switches every control step draws its band and neither aliases nor hides the others. The
+x axis is time relative to now (s, −window … 0) on a fixed grid, so its range never moves. The
 ψ / N series is on its own scale (right axis) and drawn first, under n and e. log10 |·|
 charts (S1, D̃, S2) need no scale factor in the title (uPlot prints 1e-7 as 0; a title
 rewrite rebuilds the chart); τ is plotted as a fraction of its eq. 38 limit on an asinh
@@ -270,25 +271,34 @@ def legend_markdown() -> str:
 # ------------------------------------------------------------------ chart data
 def envelope(t: np.ndarray, v: np.ndarray, t_end: float, window: float,
              columns: int = CHART_COLUMNS) -> tuple[np.ndarray, np.ndarray]:
-    """Min/max per pixel column: (x (2m,), y (2m, k)) over the last ``window`` s up to
-    ``t_end``. Columns are [j w, (j + 1) w) with w = window / columns; each non-empty one
-    gives (x at its ¼ point, min) and (x at its ¾ point, max); NaN-aware (all-NaN → NaN)."""
-    if len(t) == 0:
-        return np.zeros(0), np.zeros((0,) + v.shape[1:])
+    """Min/max per pixel column over the last ``window`` s up to ``t_end``.
+
+    Columns are [j w, (j + 1) w) with w = window / columns (aligned to multiples of w, so
+    they do not jitter); the newest is the one holding ``t_end``. Returns x (2 columns,) —
+    time relative to the end of the newest column (s, in [−window, 0)), the ¼ and ¾ points
+    of every column — and y (2 columns, k): each column's minimum then its maximum
+    (NaN-aware; NaN where a column has no sample or only NaN). x is the same grid on every
+    call, so the chart's x-range never depends on the data (viser keeps a chart's x-range
+    *relative* to its data's x extent: a moving or jumping extent, as after a Reset, left
+    the range before the data — the blank charts of issue 13).
+    """
     w = window / columns
-    j = np.floor(t / w).astype(np.int64)
-    keep = j > math.floor(t_end / w) - columns
-    j, v = j[keep], v[keep]
-    if len(j) == 0:
-        return np.zeros(0), np.zeros((0,) + v.shape[1:])
-    starts = np.flatnonzero(np.r_[True, j[1:] != j[:-1]])
-    lo = np.fmin.reduceat(v, starts, axis=0)
-    hi = np.fmax.reduceat(v, starts, axis=0)
-    jj = j[starts].astype(float)
-    x = np.empty(2 * len(starts))
-    x[0::2], x[1::2] = (jj + 0.25) * w, (jj + 0.75) * w
-    y = np.empty((2 * len(starts),) + v.shape[1:])
-    y[0::2], y[1::2] = lo, hi
+    j_end = math.floor(t_end / w)
+    grid = np.arange(columns, dtype=float)
+    x = np.empty(2 * columns)
+    x[0::2], x[1::2] = (grid + 0.25) * w - window, (grid + 0.75) * w - window
+    y = np.full((2 * columns,) + v.shape[1:], np.nan)
+    if len(t) == 0:
+        return x, y
+    c = np.floor(t / w).astype(np.int64) - (j_end - columns + 1)
+    keep = (c >= 0) & (c < columns)
+    c, v = c[keep], v[keep]
+    if len(c) == 0:
+        return x, y
+    starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
+    cc = c[starts]
+    y[2 * cc] = np.fmin.reduceat(v, starts, axis=0)
+    y[2 * cc + 1] = np.fmax.reduceat(v, starts, axis=0)
     return x, y
 
 
@@ -314,11 +324,13 @@ def chart_data(rows: np.ndarray, window: float, cfg: Config,
     for key in CHARTS:
         v = chart_values(rows, key, cfg) if len(rows) else np.zeros((0, 3))
         x, y = envelope(rows[:, 0] if len(rows) else np.zeros(0), v, t_end, window, columns)
-        series = (y[:, 2], y[:, 0], y[:, 1])   # ψ / N first: drawn under n and e
+        # ψ / N first: drawn under n and e. Contiguous copies: viser sends an array's
+        # buffer, and a column view of y would arrive as the wrong numbers.
+        series = tuple(np.ascontiguousarray(y[:, i]) for i in (2, 0, 1))
         if key == "tau":
             one = np.ones_like(x)
             series += (one, -one)
-        out[key] = (x,) + series
+        out[key] = (np.ascontiguousarray(x),) + series
     return out
 
 
@@ -328,7 +340,7 @@ def chart_series(key: str) -> tuple[dict, ...]:
     names = ("X", "Y", "N") if key == "tau" else ("n", "e", "ψ")
     def unit(s):
         return (f" ({s})" if s else "")
-    out = [{"label": "t (s)"},
+    out = [{"label": "t − now (s)"},
            {"label": f"{names[2]}{unit(u3)} →", "stroke": SERIES_COLORS[2], "width": 1.0,
             "scale": "y2"},
            {"label": f"{names[0]}{unit(u)}", "stroke": SERIES_COLORS[0], "width": 1.25,
@@ -372,11 +384,10 @@ def build_panel(server: Any, s: Session) -> Panel:
         status=gui.add_markdown(""))
     tabs = gui.add_tab_group()
     with tabs.add_tab("Charts"):
-        x = np.zeros(1)
+        empty = chart_data(np.empty((0, sim.N_COLS)), s.chart_window, cfg)
         hs = {}
         for key, (title, *_rest) in CHARTS.items():
-            n = 6 if key == "tau" else 4
-            hs[key] = gui.add_uplot((x,) * n, chart_series(key), title=title,
+            hs[key] = gui.add_uplot(empty[key], chart_series(key), title=title,
                                     height=CHART_HEIGHT, scales=chart_scales(key),
                                     axes=CHART_AXES, legend={"live": False})
         charts = ChartHandles(**hs)

@@ -10,8 +10,9 @@ only through the public API a script uses (``advance``, ``reset``, ``row``,
 Choices (documented in ``docs/viewer.md``):
 
 * **Start at t = 0.** A new session *waits* at t = 0 (``waiting``) until ``release()`` — the
-  app calls it when the first page connects — so the finite-time transient (the first ~6 s)
-  is on screen; with ``paused=True`` it stays paused after that too.
+  app calls it when the first page has rendered (its first camera report; at the latest
+  5 s after it connected) — so the finite-time transient (the first ~6 s) plays on screen;
+  with ``paused=True`` it stays paused after that too.
 * **Speed and h.** h follows the speed (``control_period_for``: 1 ms up to 40×, 5 ms up to
   100×, 10 ms above) unless fixed. A speed (or h) change that needs another h continues from
   the current state: the old simulation runs on to the first instant t* that is a whole
@@ -43,7 +44,7 @@ from ..config import Config
 from ..validation import ConfigError, SimulationError
 
 SPEED_MIN, SPEED_MAX = 0.1, 500.0
-SPEED_PRESETS = (1.0, 5.0, 20.0, 100.0, 500.0)
+SPEED_PRESETS = (1.0, 5.0, 20.0, 100.0, 200.0, 500.0)
 DEFAULT_SPEED = 20.0
 #: (up to this speed, use this control period h in s)
 H_TIERS = ((40.0, 0.001), (100.0, 0.005), (math.inf, 0.01))
