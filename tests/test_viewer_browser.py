@@ -109,6 +109,21 @@ def chart_boxes(page) -> list[dict]:
         .map(r => ({x: r.x, y: r.y, width: r.width, height: r.height}))""")
 
 
+# every chart's x-range (uPlot's own scale, through viser's test point) and the x extent of
+# its finite data
+X_RANGES = """() => Object.values((window.__viserTestpoints || {}).uplots || {}).map(({chart}) => {
+  const d = chart.data, x = d[0];
+  let lo = Infinity, hi = -Infinity;
+  for (let i = 0; i < x.length; i++)
+    for (let s = 1; s < d.length; s++)
+      if (d[s][i] != null && !Number.isNaN(d[s][i])) {
+        lo = Math.min(lo, x[i]); hi = Math.max(hi, x[i]); break;
+      }
+  return {title: chart.root.querySelector('.u-title').textContent,
+          min: chart.scales.x.min, max: chart.scales.x.max, lo, hi};
+})"""
+
+
 def series_pixels(img: np.ndarray) -> int:
     """Pixels near any of the three series colours (anti-aliasing tolerated)."""
     n = 0
@@ -122,7 +137,8 @@ def test_first_render_shows_t_zero_and_then_runs(page, vw):
     is below 1 s (it was 450–600 s), and then time runs."""
     wait_until(lambda: page.evaluate("window.__firstT") is not None, what="a first t")
     assert page.evaluate("window.__firstT") < 1.0
-    wait_until(lambda: not vw.waiting and vw.sim_time > 1.0, what="the run to start")
+    wait_until(lambda: not vw.waiting and vw.sim_time > 1.0, timeout=30.0,
+               what="the run to start")
 
 
 def test_two_charts_visible_without_scrolling(page, vw):
@@ -136,16 +152,25 @@ def test_two_charts_visible_without_scrolling(page, vw):
 
 def test_every_chart_has_its_data_in_view_after_reset_and_switches(page, vw):
     """The bug: after a Reset, scenario or controller switch the D̃ and S2 charts went blank
-    (a stale x-range before the data). After each, every chart draws series pixels."""
+    (their x-range stayed before the data). After each, every chart's x-range (uPlot's own
+    scale) covers the x extent of its data, and the charts draw series pixels."""
     tab(page, "Charts")
 
+    seen: list = []
+
     def all_drawn() -> bool:
-        return all(series_pixels(shot(page, b)) > 30 for b in chart_boxes(page))
+        ranges = page.evaluate(X_RANGES)
+        pixels = [series_pixels(shot(page, b)) for b in chart_boxes(page)]
+        seen[:] = [ranges, pixels]
+        ok = len(ranges) == 4 and all(
+            None not in (r["lo"], r["hi"], r["min"], r["max"]) and r["lo"] < r["hi"]
+            and r["min"] <= r["lo"] and r["hi"] <= r["max"] for r in ranges)
+        return ok and all(n > 30 for n in pixels)
 
     for action in ("reset", "scenario", "controller"):
         vw.play()
         wait_until(lambda: vw.sim_time > 4.0, what="some run")
-        run = vw.session.run_index
+        run0 = vw.session.run_index
         if action == "reset":
             click(page, "Reset")
         elif action == "scenario":
@@ -155,9 +180,12 @@ def test_every_chart_has_its_data_in_view_after_reset_and_switches(page, vw):
             tab(page, "Charts")
         else:
             vw.set_controller("dobsmc")
-        wait_until(lambda: vw.session.run_index > run, what=f"the {action} to reach Python")
+        wait_until(lambda r=run0: vw.session.run_index > r, what=f"the {action} to arrive")
         wait_until(lambda: vw.sim_time > 3.0, what="the new run")
-        wait_until(all_drawn, timeout=10.0, what=f"every chart drawn after {action}")
+        try:
+            wait_until(all_drawn, timeout=20.0, what=f"every chart drawn after {action}")
+        except AssertionError:
+            raise AssertionError(f"after {action}: {seen}") from None
     vw.set_controller("ftsmc")
     vw.set_scenario("paper-4.2")
 

@@ -61,10 +61,9 @@ DEFAULT_PORT = 8080
 FRAME_RATE = 30.0          # Hz, scene updates sent to the browsers
 SLOW_EVERY = 3             # charts, readouts and status every 3rd frame (~10 Hz)
 TRAIL_EVERY = 5            # the trail every 5th frame (~6 Hz)
-CHART_EVERY = 15           # charts every 15th frame while playing (2 Hz; see docs/viewer.md)
+CHART_EVERY = 6            # charts every 6th frame while playing (5 Hz)
 RRD_BUCKET = 4             # samples per min/max bucket in the viewer's rerun file
 RRD_FLUSH = 1.0            # wall s between rerun blocks
-RELEASE_AFTER = 5.0        # s after a page connects, start even without its camera report
 
 
 def check_bind(host: str, port: int) -> None:
@@ -224,7 +223,6 @@ class Viewer:
         self._rec: Recorder | None = None
         self._rec_last = 0.0
         self._rec_run = -1
-        self._release_at = float("inf")
         self._t_start = time.perf_counter()
         self._last_ship = np.zeros(3)
 
@@ -488,8 +486,6 @@ class Viewer:
             try:
                 w0 = time.perf_counter()
                 self._drain_commands()
-                if self.session.waiting and time.perf_counter() >= self._release_at:
-                    self.session.release()
                 frame_end = next_t + period
                 had_error = self.session.error is not None
                 self.session.advance_paced(frame_end, deadline=frame_end - 0.004)
@@ -630,20 +626,9 @@ class Viewer:
 
     # ----------------------------------------------------------------- command bodies
     def _client_joined(self, client: Any) -> None:
-        """A page connected: start the run once it has rendered (its first camera report),
-        at the latest ``RELEASE_AFTER`` s from now."""
-        if self.session.waiting:
-            self._release_at = min(self._release_at, time.perf_counter() + RELEASE_AFTER)
-            reported = threading.Event()
-
-            def first_camera(_cam: Any) -> None:
-                if not reported.is_set():
-                    reported.set()
-                    self._post(self.session.release)
-            try:
-                client.camera.on_update(first_camera)
-            except Exception:  # noqa: BLE001 - the client left already
-                pass
+        """A page connected. viser calls this on the page's first camera report, i.e. once
+        the page has rendered its scene: the waiting run starts now."""
+        self.session.release()
         if self._camera != "Orbit":
             self._apply_camera([client])
         self.session._touch()
