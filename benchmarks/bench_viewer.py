@@ -1,8 +1,10 @@
-"""The live viewer under load: what reaches the browser, and how fast the simulation runs.
+"""The live viewer under load, before and after (issue 13): simulated seconds per wall second
+and page updates per second with one and two pages at 1600×1000, at 20× and 200×.
 
-For each target speed (20× and 200×) and 0, 1 and 2 attached browsers (headless Chromium via
-Playwright, one browser context each, software WebGL), after a warm-up, over ``REPS`` windows
-of ``WINDOW`` s it measures (medians over windows and pages):
+Each configuration runs in a fresh subprocess importing either the *before* package (default
+``/work/main``, the viewer on main; ``--before PATH``) or *after* (this checkout), so both are
+measured side by side in one run on the same machine. Per configuration, after a warm-up,
+over ``REPS`` windows of ``WINDOW`` s (medians over windows and pages):
 
 * simulated seconds per wall second reached (the target is the speed);
 * frames the server sent per second (batched scene updates; the target is 30);
@@ -10,29 +12,33 @@ of ``WINDOW`` s it measures (medians over windows and pages):
   4 ms poll in the page (it changes with every frame that reaches the browser);
 * frames rendered per second by the page (requestAnimationFrame; viser renders on demand).
 
-Run: ``PYTHONPATH=. python benchmarks/bench_viewer.py`` (needs /usr/bin/chromium). The
-machine's core count matters: software WebGL keeps about one core busy per page.
+Run: ``PYTHONPATH=. python benchmarks/bench_viewer.py [--before PATH]`` (needs
+/usr/bin/chromium). Software WebGL keeps about one core busy per page.
 """
 
 from __future__ import annotations
 
+import argparse
+import inspect
+import json
 import os
 import statistics
+import subprocess
 import sys
 import time
-
-from ftsmc_mj import config, viewer
+from pathlib import Path
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
         "--disable-quic", "--no-first-run", "--disable-background-networking",
         "--disable-component-update", "--disable-sync"]
 SPEEDS = (20.0, 200.0)
-CLIENTS = (0, 1, 2)
+CLIENTS = (1, 2)
 WARMUP = 4.0
 WINDOW = 3.0
 REPS = 3
-VIEWPORT = {"width": 1024, "height": 720}   # or: bench_viewer.py WIDTHxHEIGHT
+VIEWPORT = {"width": 1600, "height": 1000}
+AFTER = Path(__file__).resolve().parent.parent
 
 # Counts, in the page, distinct 't (s)' values (4 ms poll) and animation frames for ms.
 PAGE_PROBE = """(ms) => new Promise(resolve => {
@@ -58,7 +64,7 @@ PAGE_PROBE = """(ms) => new Promise(resolve => {
 })"""
 
 
-def measure(v: viewer.Viewer, pages: list) -> dict[str, float]:
+def measure(v, pages: list) -> dict[str, float]:
     """One window: start the page probes, sample the server, collect."""
     for pg in pages:   # start the probes without waiting for them ...
         pg.evaluate(f"() => {{ window.__probe = ({PAGE_PROBE})({WINDOW * 1000}); }}")
@@ -73,56 +79,71 @@ def measure(v: viewer.Viewer, pages: list) -> dict[str, float]:
     return out
 
 
-def run(speed: float, n_clients: int, browser) -> dict[str, float]:
-    v = viewer.Viewer(config.scenario("paper-4.2"), port=0, speed=speed)
-    v.start()
-    contexts, pages = [], []
-    try:
-        for _ in range(n_clients):
-            ctx = browser.new_context(viewport=VIEWPORT)
-            pg = ctx.new_page()
-            pg.goto(v.url)
-            pg.get_by_text("Connected").first.wait_for(timeout=30000)
-            contexts.append(ctx)
-            pages.append(pg)
-        v.reset()   # start the measured run with everything attached
-        time.sleep(WARMUP)
-        rows = [measure(v, pages) for _ in range(REPS)]
-        res = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
-        res["h"] = v.control_period
-        res["clients_seen"] = v.n_clients
-        return res
-    finally:
-        for ctx in contexts:
-            ctx.close()
-        v.stop()
-
-
-def main() -> None:
-    if not os.path.exists(CHROMIUM):
-        sys.exit(f"{CHROMIUM} is missing (apt-get install chromium fonts-liberation)")
+def run(speed: float, n_clients: int) -> dict[str, float]:
+    """One configuration with the package on ``sys.path`` (the child process)."""
     from playwright.sync_api import sync_playwright
 
-    if len(sys.argv) > 1:
-        w, h = (int(x) for x in sys.argv[1].lower().split("x"))
-        VIEWPORT.update(width=w, height=h)
+    from ftsmc_mj import config, viewer
 
-    print(f"viewer benchmark: {os.cpu_count()} cores, viewport {VIEWPORT['width']}×"
-          f"{VIEWPORT['height']}, medians of {REPS} × {WINDOW:g} s after {WARMUP:g} s warm-up")
-    print(f"{'target':>7} {'h':>6} {'clients':>7} {'sim s/wall s':>13} {'sent fps':>9} "
-          f"{'delivered/s':>12} {'rendered fps':>13}")
+    kw = {"wait": False} if "wait" in inspect.signature(viewer.Viewer).parameters else {}
+    v = viewer.Viewer(config.scenario("paper-4.2"), port=0, speed=speed, **kw)
+    v.start()
+    contexts, pages = [], []
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
         try:
-            for speed in SPEEDS:
-                for n in CLIENTS:
-                    r = run(speed, n, browser)
-                    deliv = f"{r['delivered']:12.1f}" if "delivered" in r else f"{'—':>12}"
-                    rend = f"{r['rendered']:13.1f}" if "rendered" in r else f"{'—':>13}"
-                    print(f"{speed:6.0f}× {r['h'] * 1e3:4g}ms {n:7d} {r['speed']:13.1f} "
-                          f"{r['sent']:9.1f} {deliv} {rend}", flush=True)
+            for _ in range(n_clients):
+                ctx = browser.new_context(viewport=VIEWPORT)
+                pg = ctx.new_page()
+                pg.goto(v.url)
+                pg.get_by_text("Connected").first.wait_for(timeout=60000)
+                contexts.append(ctx)
+                pages.append(pg)
+            v.reset()   # start the measured run with everything attached (and h for speed)
+            v.play()
+            time.sleep(WARMUP)
+            rows = [measure(v, pages) for _ in range(REPS)]
+            res = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
+            res["h"] = v.control_period
+            return res
         finally:
+            for ctx in contexts:
+                ctx.close()
             browser.close()
+            v.stop()
+
+
+def child(root: str, speed: float, n: int) -> dict[str, float]:
+    env = dict(os.environ, PYTHONPATH=root)
+    out = subprocess.run([sys.executable, __file__, "--child", str(speed), str(n)], env=env,
+                         cwd=root, capture_output=True, text=True, timeout=600)
+    line = [x for x in out.stdout.splitlines() if x.startswith("{")]
+    if out.returncode != 0 or not line:
+        raise RuntimeError(f"child failed ({root}, {speed}, {n}):\n{out.stderr[-2000:]}")
+    return json.loads(line[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--before", default="/work/main")
+    ap.add_argument("--child", nargs=2, type=float, default=None)
+    args = ap.parse_args()
+    if args.child is not None:
+        print(json.dumps(run(args.child[0], int(args.child[1]))))
+        return
+    if not os.path.exists(CHROMIUM):
+        sys.exit(f"{CHROMIUM} is missing (apt-get install chromium fonts-liberation)")
+    print(f"viewer benchmark: {os.cpu_count()} cores, viewport {VIEWPORT['width']}×"
+          f"{VIEWPORT['height']}, medians of {REPS} × {WINDOW:g} s after {WARMUP:g} s warm-up")
+    print(f"{'version':>7} {'target':>7} {'h':>6} {'pages':>5} {'sim s/wall s':>13} "
+          f"{'sent fps':>9} {'updates/s':>10} {'rendered fps':>13}")
+    for speed in SPEEDS:
+        for n in CLIENTS:
+            for name, root in (("before", args.before), ("after", str(AFTER))):
+                r = child(root, speed, n)
+                print(f"{name:>7} {speed:6.0f}× {r['h'] * 1e3:4g}ms {n:5d} {r['speed']:13.1f} "
+                      f"{r['sent']:9.1f} {r['delivered']:10.1f} {r['rendered']:13.1f}",
+                      flush=True)
 
 
 if __name__ == "__main__":

@@ -64,6 +64,7 @@ TRAIL_EVERY = 5            # the trail every 5th frame (~6 Hz)
 CHART_EVERY = 6            # charts every 6th frame while playing (5 Hz)
 RRD_BUCKET = 4             # samples per min/max bucket in the viewer's rerun file
 RRD_FLUSH = 1.0            # wall s between rerun blocks
+RELEASE_DELAY = 1.0        # s from the first page's first render to the start of the run
 
 
 def check_bind(host: str, port: int) -> None:
@@ -223,6 +224,7 @@ class Viewer:
         self._rec: Recorder | None = None
         self._rec_last = 0.0
         self._rec_run = -1
+        self._release_at = float("inf")
         self._t_start = time.perf_counter()
         self._last_ship = np.zeros(3)
 
@@ -486,6 +488,8 @@ class Viewer:
             try:
                 w0 = time.perf_counter()
                 self._drain_commands()
+                if self.session.waiting and time.perf_counter() >= self._release_at:
+                    self.session.release()
                 frame_end = next_t + period
                 had_error = self.session.error is not None
                 self.session.advance_paced(frame_end, deadline=frame_end - 0.004)
@@ -513,6 +517,8 @@ class Viewer:
         (default speed / frame rate) of simulated time, then one scene update."""
         self._drain_commands()
         s = self.session
+        if s.waiting and time.perf_counter() >= self._release_at:
+            s.release()
         had_error = s.error is not None
         s.advance_for(s.speed / self._frame_rate if sim_seconds is None else sim_seconds)
         if s.error is not None and not had_error:
@@ -626,9 +632,11 @@ class Viewer:
 
     # ----------------------------------------------------------------- command bodies
     def _client_joined(self, client: Any) -> None:
-        """A page connected. viser calls this on the page's first camera report, i.e. once
-        the page has rendered its scene: the waiting run starts now."""
-        self.session.release()
+        """A page connected. viser calls this on the page's first camera report, once the
+        page has rendered its scene; the waiting run starts ``RELEASE_DELAY`` s later, when
+        the panel has rendered too."""
+        if self.session.waiting:
+            self._release_at = min(self._release_at, time.perf_counter() + RELEASE_DELAY)
         if self._camera != "Orbit":
             self._apply_camera([client])
         self.session._touch()

@@ -10,8 +10,8 @@ only through the public API a script uses (``advance``, ``reset``, ``row``,
 Choices (documented in ``docs/viewer.md``):
 
 * **Start at t = 0.** A new session *waits* at t = 0 (``waiting``) until ``release()`` — the
-  app calls it when the first page has rendered (viser reports a client once its first
-  camera message arrives) — so the finite-time transient (the first ~6 s) plays on screen;
+  app calls it 1 s after the first page has rendered (viser reports a client once its
+  first camera message arrives) — so the finite-time transient (the first ~6 s) plays on screen;
   with ``paused=True`` it stays paused after that too.
 * **Speed and h.** h follows the speed (``control_period_for``: 1 ms up to 40×, 5 ms up to
   100×, 10 ms above) unless fixed. A speed (or h) change that needs another h continues from
