@@ -182,11 +182,10 @@ def test_envelope_keeps_min_and_max_of_every_column():
     x, y = panel.envelope(t, v, t[-1], 30.0, 300)
     assert len(x) == 600 and np.all(np.diff(x) > 0) and -30.0 <= x[0] and x[-1] < 0.0
     assert np.allclose(y[0::2], [-1, -2, -3]) and np.allclose(y[1::2], [1, 2, 3])
-    # the last window only, on the same x grid whatever the data: after a reset (t = 0…2 s)
-    # the data fill the newest columns, the older ones are empty (NaN)
+    # the last window only, on the same relative grid: after a reset (t = 0…2 s) the data
+    # are the newest 20 columns, the empty older ones left out (no NaN)
     x2, y2 = panel.envelope(t[:2000], v[:2000], t[1999], 30.0, 300)
-    assert np.array_equal(x2, x)
-    assert np.all(np.isnan(y2[:-40])) and np.allclose(y2[-40:][1::2], [1, 2, 3])
+    assert np.array_equal(x2, x[-40:]) and np.allclose(y2[1::2], [1, 2, 3])
 
 
 def test_nan_channels_read_as_na_and_charts_cope(s):
@@ -200,7 +199,7 @@ def test_nan_channels_read_as_na_and_charts_cope(s):
     rows[:, sim.COL["D_hat"]:sim.COL["D_hat"] + 3] = np.nan
     data = panel.chart_data(rows, 30.0, s.cfg)
     assert all(np.all(np.isnan(y)) for y in data["D_tilde"][1:])
-    assert np.isfinite(data["S1"][1][-1])
+    assert np.all(np.isfinite(data["S1"][1]))
     s1nan = s.snapshot()
     s1nan.S1[:] = np.nan
     assert "n/a" in scene.label_text(s1nan)

@@ -27,7 +27,8 @@ ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--use-a
 
 def save(page, name: str) -> None:
     png = page.screenshot()
-    img = Image.open(io.BytesIO(png)).convert("RGB").quantize(colors=128)
+    img = Image.open(io.BytesIO(png)).convert("RGB").quantize(
+        colors=256, method=Image.Quantize.FASTOCTREE)
     img.save(HERE / name, optimize=True)
     print(f"{name}: {(HERE / name).stat().st_size / 1024:.0f} kB")
 

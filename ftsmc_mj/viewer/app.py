@@ -224,6 +224,7 @@ class Viewer:
         self._rec: Recorder | None = None
         self._rec_last = 0.0
         self._rec_run = -1
+        self._chart_updates = 0
         self._release_at = float("inf")
         self._t_start = time.perf_counter()
         self._last_ship = np.zeros(3)
@@ -601,7 +602,9 @@ class Viewer:
     def _update_charts(self) -> None:
         assert self._panel is not None
         s = self.session
-        data = pn.chart_data(s.samples_array(), s.chart_window, s.cfg)
+        self._chart_updates += 1
+        data = pn.chart_data(s.samples_array(), s.chart_window, s.cfg,
+                             phase=self._chart_updates)
         for key, h in self._panel.charts.items():
             h.data = data[key]
 

@@ -11,7 +11,9 @@ envelope per pixel column** (``envelope``): the time axis is cut into ``CHART_CO
 columns of fixed width (window / columns, aligned to multiples of it so columns do not
 jitter), and each column gives two points, its minimum and its maximum, so a signal that
 switches every control step draws its band and neither aliases nor hides the others. The
-x axis is time relative to now (s, −window … 0) on a fixed grid, so its range never moves. The
+x axis is time relative to now (s, −window … 0): viser keeps a chart's x-range *relative*
+to its data's x extent, and an absolute time axis that jumps back at a Reset left the range
+before the data (the blank charts of issue 13). The
 ψ / N series is on its own scale (right axis) and drawn first, under n and e. log10 |·|
 charts (S1, D̃, S2) need no scale factor in the title (uPlot prints 1e-7 as 0; a title
 rewrite rebuilds the chart); τ is plotted as a fraction of its eq. 38 limit on an asinh
@@ -274,31 +276,26 @@ def envelope(t: np.ndarray, v: np.ndarray, t_end: float, window: float,
     """Min/max per pixel column over the last ``window`` s up to ``t_end``.
 
     Columns are [j w, (j + 1) w) with w = window / columns (aligned to multiples of w, so
-    they do not jitter); the newest is the one holding ``t_end``. Returns x (2 columns,) —
-    time relative to the end of the newest column (s, in [−window, 0)), the ¼ and ¾ points
-    of every column — and y (2 columns, k): each column's minimum then its maximum
-    (NaN-aware; NaN where a column has no sample or only NaN). x is the same grid on every
-    call, so the chart's x-range never depends on the data (viser keeps a chart's x-range
-    *relative* to its data's x extent: a moving or jumping extent, as after a Reset, left
-    the range before the data — the blank charts of issue 13).
+    they do not jitter); the newest is the one holding ``t_end``. Returns, for every column
+    that has samples, two points: x — time relative to the end of the newest column (s, in
+    [−window, 0)), at the column's ¼ and ¾ points — and y (·, k): the column's minimum, then
+    its maximum (NaN-aware). Empty columns are left out: uPlot takes a leading NaN as a
+    value and loses its y-range. With no samples: x = [−window, 0], y = 0.
     """
     w = window / columns
     j_end = math.floor(t_end / w)
-    grid = np.arange(columns, dtype=float)
-    x = np.empty(2 * columns)
-    x[0::2], x[1::2] = (grid + 0.25) * w - window, (grid + 0.75) * w - window
-    y = np.full((2 * columns,) + v.shape[1:], np.nan)
-    if len(t) == 0:
-        return x, y
-    c = np.floor(t / w).astype(np.int64) - (j_end - columns + 1)
-    keep = (c >= 0) & (c < columns)
+    c = np.floor(t / w).astype(np.int64) - (j_end - columns + 1) if len(t) else t
+    keep = (c >= 0) & (c < columns) if len(t) else np.zeros(0, bool)
+    if not np.any(keep):
+        return np.array([-window, 0.0]), np.zeros((2,) + v.shape[1:])
     c, v = c[keep], v[keep]
-    if len(c) == 0:
-        return x, y
     starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
-    cc = c[starts]
-    y[2 * cc] = np.fmin.reduceat(v, starts, axis=0)
-    y[2 * cc + 1] = np.fmax.reduceat(v, starts, axis=0)
+    cc = c[starts].astype(float)
+    x = np.empty(2 * len(starts))
+    x[0::2], x[1::2] = (cc + 0.25) * w - window, (cc + 0.75) * w - window
+    y = np.empty((2 * len(starts),) + v.shape[1:])
+    y[0::2] = np.fmin.reduceat(v, starts, axis=0)
+    y[1::2] = np.fmax.reduceat(v, starts, axis=0)
     return x, y
 
 
@@ -316,14 +313,19 @@ def chart_values(rows: np.ndarray, key: str, cfg: Config) -> np.ndarray:
         return np.log10(np.maximum(np.abs(v), 1e-15))
 
 
-def chart_data(rows: np.ndarray, window: float, cfg: Config,
-               columns: int = CHART_COLUMNS) -> dict[str, tuple[np.ndarray, ...]]:
-    """Every chart's uPlot data tuple (x, then the series in ``chart_series`` order)."""
+def chart_data(rows: np.ndarray, window: float, cfg: Config, columns: int = CHART_COLUMNS,
+               phase: int = 0) -> dict[str, tuple[np.ndarray, ...]]:
+    """Every chart's uPlot data tuple (x, then the series in ``chart_series`` order).
+
+    ``phase`` (the update count) moves the first x by 1e-6 of a column on odd updates: viser
+    re-fits the x-range, and with it uPlot's y-ranges, only when the x extent changes, and
+    once the window is full the extent is otherwise constant."""
     out: dict[str, tuple[np.ndarray, ...]] = {}
     t_end = float(rows[-1, 0]) if len(rows) else 0.0
     for key in CHARTS:
         v = chart_values(rows, key, cfg) if len(rows) else np.zeros((0, 3))
         x, y = envelope(rows[:, 0] if len(rows) else np.zeros(0), v, t_end, window, columns)
+        x[0] -= (phase % 2) * 1e-6 * window / columns
         # ψ / N first: drawn under n and e. Contiguous copies: viser sends an array's
         # buffer, and a column view of y would arrive as the wrong numbers.
         series = tuple(np.ascontiguousarray(y[:, i]) for i in (2, 0, 1))

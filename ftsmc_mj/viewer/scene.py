@@ -9,9 +9,9 @@ logarithmic, ``20 m × log10(1 + |F| / 10 kN)``, because the forces span 1e4–1
 The wind arrow points where the air goes (the config's direction is where it comes *from*),
 4 m per m/s; the current arrow where the water goes, 60 m per m/s.
 
-Colours (``LEGEND``, shown in the panel): τ red, w_env magenta, wind yellow, current cyan;
-the trail is coloured by log10 of the tracking error |S1[n, e]| on viridis over
-``TRAIL_LOG_RANGE`` (dark blue 1e-4 m or less … yellow 100 m or more); the ghost hull at
+Colours (``LEGEND``, shown in the panel): τ red, w_env magenta, wind black, current cyan;
+the trail is coloured by log10 of the tracking error |S1[n, e]| on matplotlib's
+``autumn_r`` over ``TRAIL_LOG_RANGE`` (yellow 1e-4 m or less … red 100 m or more); the ghost hull at
 y_d(t) is translucent white with a bright green deck outline drawn above the hull, so it
 stays visible when tracking is good. A north arrow ("N", 100 m) and a 100 m scale bar sit
 outside the circle, to the south-west.
@@ -31,12 +31,13 @@ from ..recording import yaw_quaternion
 from .session import Snapshot, sat_flags
 
 RED, DARK_RED = (220, 40, 40), (110, 0, 0)
-MAGENTA, YELLOW, CYAN = (200, 60, 220), (255, 215, 0), (40, 210, 230)
+MAGENTA, BLACK, CYAN = (200, 60, 220), (15, 15, 15), (40, 210, 230)
 GHOST_LINE = (90, 255, 120)
 LEGEND = (("τ applied (dark: clipped)", RED), ("w_env environment force", MAGENTA),
-          ("wind (where the air goes)", YELLOW), ("current (where the water goes)", CYAN),
+          ("wind (where the air goes)", BLACK), ("current (where the water goes)", CYAN),
           ("y_d ghost outline", GHOST_LINE), ("reference path", (60, 200, 90)))
 TRAIL_LOG_RANGE = (-4.0, 2.0)   # log10 m: the trail's colour scale
+TRAIL_CMAP = "autumn_r"
 FREEBOARD = 6.0
 
 
@@ -51,13 +52,14 @@ def wxyz(psi: float) -> np.ndarray:
 
 
 def trail_colors(err: np.ndarray) -> np.ndarray:
-    """RGB uint8 (N, 3) of tracking errors (m): viridis over log10 in ``TRAIL_LOG_RANGE``."""
+    """RGB uint8 (N, 3) of tracking errors (m): ``autumn_r`` over log10 in
+    ``TRAIL_LOG_RANGE`` (bright on the blue sea at both ends)."""
     from matplotlib import colormaps
 
     lo, hi = TRAIL_LOG_RANGE
     x = (np.log10(np.maximum(np.asarray(err, float), 1e-30)) - lo) / (hi - lo)
     x = np.where(np.isfinite(x), np.clip(x, 0.0, 1.0), 1.0)
-    return (colormaps["viridis"](x)[:, :3] * 255).astype(np.uint8)
+    return (colormaps[TRAIL_CMAP](x)[:, :3] * 255).astype(np.uint8)
 
 
 def trail_scale_stops(n: int = 7) -> list[tuple[float, tuple[int, int, int]]]:
@@ -251,11 +253,11 @@ def build_scene(server: Any, cfg: Config) -> SceneHandles:
                         head_radius=3.0, head_length=8.0)
     w_env = sc.add_arrows("/vessel/w_env", zero, np.array([MAGENTA] * 3), shaft_radius=0.8,
                           head_radius=2.2, head_length=6.0)
-    wind = sc.add_arrows("/environment/wind", np.zeros((1, 2, 3)), YELLOW, shaft_radius=1.5,
+    wind = sc.add_arrows("/environment/wind", np.zeros((1, 2, 3)), BLACK, shaft_radius=1.5,
                          head_radius=4.0, head_length=10.0)
     current = sc.add_arrows("/environment/current", np.zeros((1, 2, 3)), CYAN,
                             shaft_radius=1.5, head_radius=4.0, head_length=10.0)
-    trail = sc.add_line_segments("/trail", np.zeros((1, 2, 3)), (250, 210, 60), thickness=2.5,
+    trail = sc.add_line_segments("/trail", np.zeros((1, 2, 3)), (250, 210, 60), thickness=4.0,
                                  thickness_units="screen", visible=False)
     label = sc.add_label("/hud/label", "", font_screen_scale=0.9, anchor="bottom-center")
     a = map_anchor(cfg)
