@@ -280,14 +280,14 @@ def envelope(t: np.ndarray, v: np.ndarray, t_end: float, window: float,
     that has samples, two points: x — time relative to the end of the newest column (s, in
     [−window, 0)), at the column's ¼ and ¾ points — and y (·, k): the column's minimum, then
     its maximum (NaN-aware). Empty columns are left out: uPlot takes a leading NaN as a
-    value and loses its y-range. With no samples: x = [−window, 0], y = 0.
+    value and loses its y-range. With no samples: x = [−window, 0], y = NaN (nothing drawn).
     """
     w = window / columns
     j_end = math.floor(t_end / w)
     c = np.floor(t / w).astype(np.int64) - (j_end - columns + 1) if len(t) else t
     keep = (c >= 0) & (c < columns) if len(t) else np.zeros(0, bool)
     if not np.any(keep):
-        return np.array([-window, 0.0]), np.zeros((2,) + v.shape[1:])
+        return np.array([-window, 0.0]), np.full((2,) + v.shape[1:], np.nan)
     c, v = c[keep], v[keep]
     starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
     cc = c[starts].astype(float)
