@@ -446,7 +446,7 @@ class Viewer:
         else:
             self._guarded(fn)
 
-    def _call(self, fn: Callable[[], Any], timeout: float = 10.0) -> Any:
+    def _call(self, fn: Callable[[], Any], timeout: float = 60.0) -> Any:
         """Run ``fn`` on the frame thread and wait for it (public methods)."""
         if not self.running or threading.current_thread() is self._thread:
             return fn()
