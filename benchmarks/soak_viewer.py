@@ -38,7 +38,7 @@ def main() -> None:
     duration = float(sys.argv[1]) if len(sys.argv) > 1 else 600.0
     counter = _Count()
     logging.getLogger().addHandler(counter)
-    v = viewer.Viewer(config.scenario("paper-4.2"), port=0, speed=200.0)
+    v = viewer.Viewer(config.scenario("paper-4.2"), port=0, speed=200.0, wait=False)
     v.start()
     proc = psutil.Process()
     samples: list[tuple[float, float, float]] = []
