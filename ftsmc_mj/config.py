@@ -14,6 +14,7 @@ import functools
 import math
 import tomllib
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
@@ -21,8 +22,16 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from .controller import CONTROLLERS, DOBSMCGains, FTSMCGains
-from .params import CurrentParams, PlantParams, SaturationParams, VesselParams, WindParams
+from .params import (
+    ActuatorParams,
+    CurrentParams,
+    PlantParams,
+    SaturationParams,
+    SensorParams,
+    VesselParams,
+    WindParams,
+)
+from .reference import ReferenceParams
 from .validation import (
     ConfigError,
     check_choice,
@@ -35,31 +44,61 @@ AUTO_MAX_ROWS = 500_000
 
 
 @dataclass(frozen=True, kw_only=True)
-class ReferenceParams:
-    """The reference y_d(t) = [c_n + A sin(ωt), c_e + A cos(ωt), ψ_d] of eq. 34 (NED).
+class ModelParams:
+    """The model the controller is given, apart from the plant's (model mismatch).
+
+    The controller's M̂ and D̂ are ``M`` and ``D`` when given (3×3, SI, body frame; empty =
+    the vessel's), each multiplied by its scale: M̂ = ``mass_scale`` · M, D̂ =
+    ``damping_scale`` · D. All 1.0 and empty (default): the controller knows the plant's M
+    and D exactly, as in the paper. The plant always uses ``vessel``.
 
     Attributes:
-        radius: A (m), > 0. Paper: 150.
-        omega: ω (rad/s). Paper: 0.0025 (one lap in 2π/ω ≈ 2513 s).
-        heading: ψ_d (rad), constant. Paper: 0.5.
-        center_n, center_e: circle centre (m). Paper: 0, 0.
+        mass_scale: multiplicative error on M, in [0.05, 20].
+        damping_scale: multiplicative error on D, in [0, 20].
+        M, D: the controller's own matrices (replace the vessel's before scaling).
     """
 
-    radius: float = 150.0
-    omega: float = 0.0025
-    heading: float = 0.5
-    center_n: float = 0.0
-    center_e: float = 0.0
+    mass_scale: float = 1.0
+    damping_scale: float = 1.0
+    M: tuple[tuple[float, ...], ...] = ()
+    D: tuple[tuple[float, ...], ...] = ()
 
     def __post_init__(self) -> None:
-        check_range("reference.radius", self.radius, 1e-6, 1e6)
-        check_range("reference.omega", self.omega, -10.0, 10.0)
-        check_range("reference.heading", self.heading, -4 * math.pi, 4 * math.pi)
-        check_range("reference.center_n", self.center_n, -1e7, 1e7)
-        check_range("reference.center_e", self.center_e, -1e7, 1e7)
+        check_range("model.mass_scale", self.mass_scale, 0.05, 20.0)
+        check_range("model.damping_scale", self.damping_scale, 0.0, 20.0)
+        for name in ("M", "D"):
+            v = getattr(self, name)
+            if len(v) == 0:
+                object.__setattr__(self, name, ())
+                continue
+            a = check_finite_array(f"model.{name}", v, (3, 3))
+            object.__setattr__(self, name, tuple(tuple(float(x) for x in r) for r in a))
 
-    def packed(self) -> np.ndarray:
-        return np.array([self.radius, self.omega, self.heading, self.center_n, self.center_e])
+
+def plant_wind(cfg: Config) -> WindParams:
+    """``cfg.wind`` with its windage areas resolved (``vessels.resolve_wind``): 0 (auto, the
+    default) takes ``vessels.windage(cfg.vessel)``, for the paper's tanker 8 B and 8 L."""
+    from . import vessels
+    return vessels.resolve_wind(cfg.wind, cfg.vessel)
+
+
+def controller_model(cfg: Config) -> VesselParams:
+    """The vessel (M, D) the controller is given: ``cfg.vessel`` with ``cfg.model`` applied
+    (validated like a vessel: M symmetric positive definite, D dissipative)."""
+    m = cfg.model
+    if m.mass_scale == 1.0 and m.damping_scale == 1.0 and not m.M and not m.D:
+        return cfg.vessel
+    M = np.array(m.M) if m.M else cfg.vessel.M_array
+    D = np.array(m.D) if m.D else cfg.vessel.D_array
+    if m.mass_scale != 1.0:
+        M = M * m.mass_scale
+    if m.damping_scale != 1.0:
+        D = D * m.damping_scale
+    try:
+        return dataclasses.replace(cfg.vessel, M=tuple(map(tuple, M)), D=tuple(map(tuple, D)))
+    except ConfigError as exc:
+        raise ConfigError(exc.field.replace("vessel.", "model."), exc.allowed,
+                          exc.value) from None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -68,7 +107,14 @@ class Config:
 
     Attributes:
         scenario: the preset this configuration started from (informative).
-        controller: ``ftsmc`` (the paper's) or ``dobsmc`` (the baseline).
+        controller: a registered controller (``registry.names()``: ``ftsmc``, the paper's;
+            ``dobsmc``, the baseline; …) or ``package.module:Class``.
+        gains: the selected controller's gains dataclass (its defaults when omitted); a
+            ``[gains]`` table in TOML, ``gains.X`` or ``ctl.X`` on the command line.
+        model: the model the controller is given (``ModelParams``; default: exact).
+        actuators: generalised motors (default, eq. 38 via ``saturation``) or thrusters with
+            lag and asymmetric limits (``ActuatorParams``, ``ftsmc_mj.actuators``).
+        sensors: what the controller measures (``SensorParams``; default off: exact states).
         duration: simulated time (s), (0, 1e6].
         control_period: h (s), a multiple of ``plant.timestep``. Default 1 ms.
         seed: gust noise stream, integer in [0, 2^63).
@@ -93,13 +139,21 @@ class Config:
     current: CurrentParams = field(default_factory=CurrentParams)
     saturation: SaturationParams = field(default_factory=SaturationParams)
     plant: PlantParams = field(default_factory=PlantParams)
-    ftsmc: FTSMCGains = field(default_factory=FTSMCGains)
-    dobsmc: DOBSMCGains = field(default_factory=DOBSMCGains)
+    actuators: ActuatorParams = field(default_factory=ActuatorParams)
+    sensors: SensorParams = field(default_factory=SensorParams)
+    model: ModelParams = field(default_factory=ModelParams)
+    gains: Any = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.scenario, str) or not self.scenario:
             raise ConfigError("scenario", "must be a non-empty string", self.scenario)
-        check_choice("controller", self.controller, tuple(CONTROLLERS))
+        from . import registry
+        spec = registry.get(self.controller)
+        if self.gains is None:
+            object.__setattr__(self, "gains", spec.gains())
+        elif not isinstance(self.gains, spec.gains):
+            raise ConfigError("gains", f"must be a {spec.gains.__name__} (the gains of "
+                              f"{self.controller})", self.gains)
         check_range("duration", self.duration, 1e-6, 1e6)
         h = check_range("control_period", self.control_period, 1e-5, 1.0)
         n = h / self.plant.timestep
@@ -123,11 +177,6 @@ class Config:
             t = _resolve_type(f)
             if is_dataclass(t) and not isinstance(v, t):
                 raise ConfigError(f.name, f"must be a {t.__name__} section", v)
-
-    @property
-    def gains(self) -> FTSMCGains | DOBSMCGains:
-        """The selected controller's gains."""
-        return getattr(self, self.controller)
 
     @property
     def record_stride(self) -> int:
@@ -163,16 +212,56 @@ def _calm() -> Config:
                   saturation=SaturationParams(enabled=False))
 
 
-SCENARIOS = {"paper-4.1": _paper_41, "paper-4.2": _paper_42, "calm": _calm}
+def _variant(base: Callable[[], Config], name: str, **overrides: Any) -> Callable[[], Config]:
+    """A scenario made from another by dotted overrides (data, not code)."""
+    def make() -> Config:
+        return apply_overrides(base(), {"scenario": name, **overrides})
+    return make
+
+
+#: station keeping: hold the origin, heading 0 (a line reference at speed 0)
+_HOLD = {"reference.kind": "line", "reference.speed": 0.0, "reference.start_n": 0.0,
+         "reference.start_e": 0.0, "reference.heading": 0.0}
+
+SCENARIOS: dict[str, Callable[[], Config]] = {
+    "paper-4.1": _paper_41,
+    "paper-4.2": _paper_42,
+    "calm": _calm,
+    # fair-comparison scenarios (the league table)
+    "strong-wind": _variant(_paper_42, "strong-wind", **{"wind.speed": 25.0}),
+    "mismatch": _variant(_paper_42, "mismatch", **{"model.mass_scale": 1.2,
+                                                    "model.damping_scale": 0.5}),
+    # real actuators and sensors
+    "paper-4.2-thrusters": _variant(_paper_42, "paper-4.2-thrusters",
+                                    **{"actuators.kind": "thrusters"}),
+    "paper-4.2-sensors": _variant(_paper_42, "paper-4.2-sensors",
+                                  **{"sensors.enabled": True}),
+    "paper-4.2-real": _variant(_paper_42, "paper-4.2-real", **{"actuators.kind": "thrusters",
+                                                               "sensors.enabled": True}),
+    "supply-dp": _variant(_paper_42, "supply-dp", **{
+        "vessel.name": "supply", "actuators.kind": "thrusters", "actuators.layout": "supply",
+        "saturation.enabled": False, "eta0": [-5.0, 5.0, 0.2], **_HOLD}),
+}
 SCENARIO_HELP = {
     "paper-4.1": "case 4.1: no input saturation, wind with gusts and current (10 s)",
     "paper-4.2": "case 4.2: asymmetric saturation of eq. 38, wind with gusts and current (60 s)",
     "calm": "no wind, no current, no saturation (10 s)",
+    "strong-wind": "paper-4.2 in a 25 m/s wind (60 s)",
+    "mismatch": "paper-4.2, the controller's M 20 % heavy and D half the plant's (60 s)",
+    "paper-4.2-thrusters": "paper-4.2 through the tanker's thrusters: lag, asymmetric thrust, "
+                           "allocation (60 s)",
+    "paper-4.2-sensors": "paper-4.2 with GNSS, gyrocompass and velocity sensors: noise and "
+                         "sample-and-hold (60 s)",
+    "paper-4.2-real": "paper-4.2 with thrusters and sensors (60 s)",
+    "supply-dp": "Fossen's supply vessel holding position through its 6 thrusters in wind "
+                 "and current (60 s)",
 }
+assert set(SCENARIO_HELP) == set(SCENARIOS)
 
 
 def scenario(name: str, **overrides: Any) -> Config:
-    """The named scenario (``paper-4.1``, ``paper-4.2``, ``calm``) with dotted overrides."""
+    """The named scenario (``SCENARIOS``: ``paper-4.1``, ``paper-4.2``, ``calm``, …) with
+    dotted overrides."""
     check_choice("scenario", name, tuple(SCENARIOS))
     cfg = SCENARIOS[name]()
     return apply_overrides(cfg, overrides) if overrides else cfg
@@ -201,12 +290,20 @@ def from_dict(data: dict, cls: type = Config, prefix: str = "") -> Any:
     hints = _section_types(cls)
     names = {f.name for f in fields(cls)}
     kwargs: dict[str, Any] = {}
+    if cls is Config:
+        data = _legacy_gains(data)
+    if cls is VesselParams and "name" in data:
+        data = _vessel_preset(data)
     for key, value in data.items():
         path = f"{prefix}{key}"
         if key not in names:
             raise ConfigError(path, f"unknown field; allowed: {', '.join(sorted(names))}")
         t = hints[key]
-        if is_dataclass(t):
+        if cls is Config and key == "gains":
+            from . import registry
+            ctl = data.get("controller", "ftsmc")
+            kwargs[key] = registry.get(ctl).make_gains(value)
+        elif is_dataclass(t):
             kwargs[key] = from_dict(value, t, path + ".")
         else:
             kwargs[key] = _coerce(path, value, t)
@@ -216,6 +313,28 @@ def from_dict(data: dict, cls: type = Config, prefix: str = "") -> Any:
         raise
     except (TypeError, ValueError, OverflowError) as exc:
         raise ConfigError(prefix.rstrip(".") or "config", f"invalid values ({exc})") from None
+
+
+def _vessel_preset(data: dict) -> dict:
+    """A ``[vessel]`` table naming a preset (``vessels.PRESETS``) starts from that preset; its
+    other fields replace the preset's. Another name is a label on the given fields."""
+    from . import vessels
+    name = data["name"]
+    if isinstance(name, str) and name in vessels.PRESETS:
+        return {**to_dict(vessels.preset(name)), **data}
+    return data
+
+
+def _legacy_gains(data: dict) -> dict:
+    """Configs written before the registry kept both built-ins' gains in ``[ftsmc]`` and
+    ``[dobsmc]``: the selected one becomes ``[gains]``, the other is dropped."""
+    if "ftsmc" not in data and "dobsmc" not in data:
+        return data
+    out = {k: v for k, v in data.items() if k not in ("ftsmc", "dobsmc")}
+    ctl = data.get("controller", "ftsmc")
+    if ctl in ("ftsmc", "dobsmc") and ctl in data and "gains" not in data:
+        out["gains"] = data[ctl]
+    return out
 
 
 def _coerce(path: str, value: Any, t: Any) -> Any:
@@ -277,8 +396,16 @@ def load_toml(path: Path | str) -> Config:
 
 
 def merge(cfg: Config, data: dict) -> Config:
-    """``cfg`` with the (nested) fields of ``data`` replaced."""
-    merged = _deep_update(to_dict(cfg), data)
+    """``cfg`` with the (nested) fields of ``data`` replaced. A new ``controller`` starts from
+    its own default gains (then ``data``'s ``gains``)."""
+    base = to_dict(cfg)
+    data = _legacy_gains(data)
+    if "controller" in data and data["controller"] != cfg.controller:
+        base.pop("gains", None)
+    ves = data.get("vessel")
+    if isinstance(ves, dict) and ves.get("name", cfg.vessel.name) != cfg.vessel.name:
+        base.pop("vessel", None)     # another preset: its numbers, not the old vessel's
+    merged = _deep_update(base, data)
     return from_dict(merged)
 
 
@@ -318,25 +445,19 @@ def parse_sets(items: list[str], flag: str = "--set") -> dict[str, Any]:
 def apply_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
     """Apply dotted-path overrides, e.g. ``{"wind.speed": 20, "gains.p": 7}``.
 
-    ``gains.X`` addresses the selected controller's section (``ftsmc`` or ``dobsmc``);
-    ``controller`` is applied first so that ``gains`` follows it.
+    ``gains.X`` (or ``ctl.X``) addresses the selected controller's gains; ``controller`` is
+    applied first so that ``gains`` follows it.
     """
     items = sorted(overrides.items(), key=lambda kv: kv[0] != "controller")
     data: dict[str, Any] = {}
-    controller = cfg.controller
     for key, value in items:
         if not isinstance(key, str) or not key:
             raise ConfigError("override", "keys must be dotted field names", key)
         parts = key.split(".")
         if not all(parts):
             raise ConfigError(key, "must be a dotted field name such as wind.speed")
-        if parts[0] == "controller":
-            controller = value
-        if parts[0] == "gains":
-            if not isinstance(controller, str) or controller not in CONTROLLERS:
-                raise ConfigError("controller", f"must be one of {', '.join(CONTROLLERS)}",
-                                  controller)
-            parts[0] = controller
+        if parts[0] == "ctl":
+            parts[0] = "gains"
         node = data
         for p in parts[:-1]:
             node = node.setdefault(p, {})
@@ -346,5 +467,6 @@ def apply_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
     return merge(cfg, data)
 
 
-__all__ = ["Config", "ReferenceParams", "SCENARIOS", "scenario", "apply_overrides", "merge",
-           "save_toml", "load_toml", "to_dict", "from_dict", "parse_value", "parse_sets"]
+__all__ = ["Config", "ModelParams", "controller_model", "plant_wind", "ReferenceParams",
+           "SCENARIOS", "scenario", "apply_overrides", "merge", "save_toml", "load_toml", "to_dict",
+           "from_dict", "parse_value", "parse_sets"]
