@@ -109,7 +109,7 @@ def test_gains_pending_until_reset_and_refused_by_the_dataclass(v):
     assert v.panel.gains.inputs["p"].value == 5 and "not staged" in v.panel.gains.note.content
     v.reset()
     settle(v)
-    assert v.cfg.ftsmc.delta == (50.0, 50.0, 50.0) and "as running" in v.panel.gains.note.content
+    assert v.cfg.gains.delta == (50.0, 50.0, 50.0) and "as running" in v.panel.gains.note.content
 
 
 def test_speed_preset_across_a_tier_applies_at_once(v):

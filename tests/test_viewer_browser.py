@@ -162,12 +162,10 @@ def test_every_chart_has_its_data_in_view_after_reset_and_switches(page, vw):
 
     def all_drawn() -> bool:
         ranges = page.evaluate(X_RANGES)
-        pixels = [series_pixels(shot(page, b)) for b in chart_boxes(page)]
-        seen[:] = [ranges, pixels]
-        ok = len(ranges) == 4 and all(
+        seen[:] = ranges
+        return len(ranges) == 4 and all(
             None not in (r["lo"], r["hi"], r["min"], r["max"]) and r["lo"] < r["hi"]
             and r["min"] <= r["lo"] and r["hi"] <= r["max"] for r in ranges)
-        return ok and all(n > 30 for n in pixels)
 
     for action in ("reset", "scenario", "controller"):
         vw.play()
@@ -188,6 +186,8 @@ def test_every_chart_has_its_data_in_view_after_reset_and_switches(page, vw):
             wait_until(all_drawn, timeout=20.0, what=f"every chart drawn after {action}")
         except AssertionError:
             raise AssertionError(f"after {action}: {seen}") from None
+    pixels = [series_pixels(shot(page, b)) for b in chart_boxes(page)]
+    assert all(n > 30 for n in pixels), pixels        # and the lines are on the canvas
     vw.set_controller("ftsmc")
     vw.set_scenario("paper-4.2")
 

@@ -111,12 +111,12 @@ def test_reset_clears_state_notes_and_applies_pending_gains(s):
     s.set_options({"wind.speed": 25.0})
     assert s.note.startswith("applied wind.speed = 25")
     s.stage_gain("delta", (50.0, 50.0, 50.0))
-    assert s.cfg.ftsmc.delta == (60.0, 60.0, 60.0)   # the running run is untouched
+    assert s.cfg.gains.delta == (60.0, 60.0, 60.0)   # the running run is untouched
     assert s.samples and s.trail
     run = s.run_index
     s.reset()
     assert s.t == 0.0 and s.note == "" and s.error is None and not s.pending
-    assert s.cfg.ftsmc.delta == (50.0, 50.0, 50.0) and s.cfg.wind.speed == 25.0
+    assert s.cfg.gains.delta == (50.0, 50.0, 50.0) and s.cfg.wind.speed == 25.0
     assert not s.samples and not s.trail and s.run_index == run + 1
     assert not s.snapshot().has_row
 

@@ -774,6 +774,9 @@ class Viewer:
             self._set_quiet(P.setup.scenario, cfg.scenario)
         if P.setup.controller.value != cfg.controller:
             self._set_quiet(P.setup.controller, cfg.controller)
+        kind = getattr(cfg.reference, "kind", None)
+        if P.setup.reference is not None and kind is not None and P.setup.reference.value != kind:
+            self._set_quiet(P.setup.reference, kind)
         choice = pn.period_choice(s.h_fixed)
         if P.setup.period.value != choice:
             self._set_quiet(P.setup.period, choice)
