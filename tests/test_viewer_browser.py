@@ -156,8 +156,6 @@ def test_every_chart_has_its_data_in_view_after_reset_and_switches(page, vw):
     """The bug: after a Reset, scenario or controller switch the D̃ and S2 charts went blank
     (their x-range stayed before the data). After each, every chart's x-range (uPlot's own
     scale) covers the x extent of its data, and the charts draw series pixels."""
-    tab(page, "Charts")
-
     seen: list = []
 
     def all_drawn() -> bool:
@@ -177,7 +175,6 @@ def test_every_chart_has_its_data_in_view_after_reset_and_switches(page, vw):
             page.get_by_role("tab", name="Setup").click()
             page.get_by_role("combobox", name="Scenario").click()
             page.get_by_role("option", name="calm", exact=True).click()
-            tab(page, "Charts")
         else:
             vw.set_controller("dobsmc")
         wait_until(lambda r=run0: vw.session.run_index > r, what=f"the {action} to arrive")
@@ -268,7 +265,6 @@ def test_legend_and_top_down_camera(page, vw):
     d = client.camera.position - client.camera.look_at
     assert d[2] < -100.0 and np.hypot(d[0], d[1]) < 1.0     # straight above (z down)
     click(page, "Orbit")
-    tab(page, "Charts")
 
 
 def test_canvas_is_not_blank(page, vw):

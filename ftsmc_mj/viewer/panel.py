@@ -1,10 +1,10 @@
 r"""The control panel: typed GUI handles (viser) and the text and chart data they show.
 
-Layout (1600×1000 shows the run controls and at least two charts without scrolling): at the
-top the run buttons, t, the speed presets and a short status; below them tabs, **Charts**
-first (four charts), then State (readouts), Scene (camera presets, colour legend, the trail's
-colour scale), Setup (scenario, controller, reference, h, step size, chart window),
-Environment (wind, current, saturation) and Gains.
+Layout (1600×1000 shows the run controls and the four charts without scrolling): at the
+top the run buttons, t, the speed presets and a short status; then the **charts**; then
+tabs: State (readouts), Scene (camera presets, colour legend, the trail's colour scale),
+Setup (scenario, controller, reference, h, step size, chart window), Environment (wind,
+current, saturation) and Gains.
 
 Charts. Each chart shows the last ``window`` s of the session's samples as a **min/max
 envelope per pixel column** (``envelope``): the time axis is cut into ``CHART_COLUMNS``
@@ -384,15 +384,17 @@ def build_panel(server: Any, s: Session) -> Panel:
                                    hint="simulated s per wall s; applies at once "
                                         "(h follows: 1 ms ≤ 40×, 5 ms ≤ 100×, 10 ms above)"),
         status=gui.add_markdown(""))
+    # The charts are never hidden (not in a tab): viser keeps a chart's x-range relative to
+    # its data's extent, and a chart hidden in an inactive tab comes back with a range off its
+    # data (seen: [0, 1] against data in [−30, 0]).
+    empty = chart_data(np.empty((0, sim.N_COLS)), s.chart_window, cfg)
+    hs = {}
+    for key, (title, *_rest) in CHARTS.items():
+        hs[key] = gui.add_uplot(empty[key], chart_series(key), title=title,
+                                height=CHART_HEIGHT, scales=chart_scales(key),
+                                axes=CHART_AXES, legend={"live": False})
+    charts = ChartHandles(**hs)
     tabs = gui.add_tab_group()
-    with tabs.add_tab("Charts"):
-        empty = chart_data(np.empty((0, sim.N_COLS)), s.chart_window, cfg)
-        hs = {}
-        for key, (title, *_rest) in CHARTS.items():
-            hs[key] = gui.add_uplot(empty[key], chart_series(key), title=title,
-                                    height=CHART_HEIGHT, scales=chart_scales(key),
-                                    axes=CHART_AXES, legend={"live": False})
-        charts = ChartHandles(**hs)
     with tabs.add_tab("State"):
         readouts = gui.add_markdown("")
     with tabs.add_tab("Scene"):
