@@ -80,11 +80,6 @@ def yaw_quaternion(psi: np.ndarray | float, *, scalar_first: bool = False) -> np
     return q
 
 
-def quat_xyzw(psi: np.ndarray) -> np.ndarray:
-    """``yaw_quaternion(psi)`` (rerun's x, y, z, w order)."""
-    return yaw_quaternion(psi)
-
-
 def channel(result, name: str) -> np.ndarray:
     """A logged channel's (N, 3) values: a result array, or D̃ = D̂ − D."""
     if name == "D_tilde":
