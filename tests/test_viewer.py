@@ -96,6 +96,10 @@ def test_switches_reset_and_update_the_panel(v):
     assert v.controller == "dobsmc" and v.panel.setup.controller.value == "dobsmc"
     assert set(v.panel.gains.inputs) == {"lam", "L", "k", "eta", "boundary_layer"}
     assert v.panel.setup.controller.options == registry.names()
+    v.set_scenario("supply-dp")                      # another vessel: the hull is rebuilt
+    v.step_frame()
+    verts = v.scene.hull.vertices
+    assert np.ptp(verts[:, 0]) == pytest.approx(v.cfg.vessel.length, rel=1e-6)
 
 
 def test_gains_pending_until_reset_and_refused_by_the_dataclass(v):

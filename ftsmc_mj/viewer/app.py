@@ -571,6 +571,7 @@ class Viewer:
             if s.run_index != self._run_shown:   # a new run: possibly another path
                 self._run_shown = s.run_index
                 sc.set_reference(S, s.cfg)
+                sc.set_vessel(self._server, S, s.cfg)
             if fast:
                 self._shown = s.version
                 pos = sc.update_scene(S, snap, s.cfg, slow=slow)

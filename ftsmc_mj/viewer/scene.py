@@ -208,6 +208,7 @@ class SceneHandles:
     scale_label: Any
     trail_version: int = -1
     tau_colors: np.ndarray | None = None
+    vessel_size: tuple[float, float] = (0.0, 0.0)
 
 
 def build_scene(server: Any, cfg: Config) -> SceneHandles:
@@ -232,22 +233,9 @@ def build_scene(server: Any, cfg: Config) -> SceneHandles:
                        position=(centre[0], centre[1], 0.0))
     path = sc.add_line_segments("/reference/path", path_segments(cfg), (60, 200, 90),
                                 thickness=2.5, thickness_units="screen")
-    L, B = cfg.vessel.length, cfg.vessel.beam
-    hv, hf = hull_mesh(L, B)
-    bv, bf = box_mesh(-L / 2 + 6, -L / 2 + 26, -0.38 * B, 0.38 * B, -22.0, -FREEBOARD)
     vessel = sc.add_frame("/vessel", show_axes=False)
-    hull = sc.add_mesh_simple("/vessel/hull", hv, hf, color=(200, 60, 50), flat_shading=True)
-    bridge = sc.add_mesh_simple("/vessel/bridge", bv, bf, color=(240, 240, 240),
-                                flat_shading=True)
     desired = sc.add_frame("/reference/desired", show_axes=False, visible=False)
-    ghost = sc.add_mesh_simple("/reference/desired/hull", hv, hf, color=(235, 255, 240),
-                               opacity=0.25, cast_shadow=False, receive_shadow=False)
-    ring = _deck_ring(L, B)
-    outline = np.column_stack([np.vstack([ring, ring[:1]]), np.full(len(ring) + 1,
-                                                                    -FREEBOARD - 1.5)])
-    ghost_outline = sc.add_line_segments("/reference/desired/outline",
-                                         polyline_segments(outline), GHOST_LINE,
-                                         thickness=3.0, thickness_units="screen")
+    hull, bridge, ghost, ghost_outline = _vessel_meshes(sc, cfg)
     zero = np.zeros((3, 2, 3))
     tau = sc.add_arrows("/vessel/tau", zero, np.array([RED] * 3), shaft_radius=1.2,
                         head_radius=3.0, head_length=8.0)
@@ -277,9 +265,40 @@ def build_scene(server: Any, cfg: Config) -> SceneHandles:
                                font_screen_scale=0.9, anchor="top-center")
     h = SceneHandles(grid, path, vessel, hull, bridge, desired, ghost, ghost_outline, tau,
                      w_env, wind, current, trail, label, north, north_label, scale_bar,
-                     scale_label)
+                     scale_label, vessel_size=(cfg.vessel.length, cfg.vessel.beam))
     set_environment(h, cfg)
     return h
+
+
+def _vessel_meshes(sc: Any, cfg: Config) -> tuple[Any, Any, Any, Any]:
+    """Hull, bridge, ghost hull and ghost outline at true scale (``cfg.vessel``)."""
+    L, B = cfg.vessel.length, cfg.vessel.beam
+    hv, hf = hull_mesh(L, B)
+    bv, bf = box_mesh(-L / 2 + 0.03 * L, -L / 2 + 0.14 * L, -0.38 * B, 0.38 * B, -22.0,
+                      -FREEBOARD)
+    hull = sc.add_mesh_simple("/vessel/hull", hv, hf, color=(200, 60, 50), flat_shading=True)
+    bridge = sc.add_mesh_simple("/vessel/bridge", bv, bf, color=(240, 240, 240),
+                                flat_shading=True)
+    ghost = sc.add_mesh_simple("/reference/desired/hull", hv, hf, color=(235, 255, 240),
+                               opacity=0.25, cast_shadow=False, receive_shadow=False)
+    ring = _deck_ring(L, B)
+    outline = np.column_stack([np.vstack([ring, ring[:1]]), np.full(len(ring) + 1,
+                                                                    -FREEBOARD - 1.5)])
+    ghost_outline = sc.add_line_segments("/reference/desired/outline",
+                                         polyline_segments(outline), GHOST_LINE,
+                                         thickness=3.0, thickness_units="screen")
+    return hull, bridge, ghost, ghost_outline
+
+
+def set_vessel(server: Any, h: SceneHandles, cfg: Config) -> None:
+    """Rebuild the hull meshes when the vessel's size changed (a scenario switch)."""
+    size = (cfg.vessel.length, cfg.vessel.beam)
+    if size == h.vessel_size:
+        return
+    for node in (h.hull, h.bridge, h.ghost, h.ghost_outline):
+        node.remove()
+    h.hull, h.bridge, h.ghost, h.ghost_outline = _vessel_meshes(server.scene, cfg)
+    h.vessel_size = size
 
 
 def set_environment(h: SceneHandles, cfg: Config) -> None:
