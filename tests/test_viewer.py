@@ -39,6 +39,11 @@ def settle(vw: viewer.Viewer) -> None:
         vw.step_frame()
 
 
+def test_help_prints():
+    text = viewer.build_parser().format_help()      # scenario help may contain '%'
+    assert "--port" in text and "paper-4.2" in text
+
+
 def test_default_host_is_loopback_and_port_zero_picks_one(v):
     assert v.host == "127.0.0.1" and viewer.build_parser().parse_args([]).host == "127.0.0.1"
     assert app._is_loopback("::1") and not app._is_loopback("0.0.0.0")

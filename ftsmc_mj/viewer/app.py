@@ -797,7 +797,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Live 3-D view of the vessel and its controller in the browser (viser). "
                     "The simulation waits at t = 0 until the first page connects.")
     p.add_argument("--scenario", default="paper-4.2", choices=tuple(config.SCENARIOS),
-                   help="; ".join(f"{k}: {v}" for k, v in config.SCENARIO_HELP.items()))
+                   help="; ".join(f"{k}: {v}" for k, v in config.SCENARIO_HELP.items())
+                   .replace("%", "%%"))   # argparse formats help with %
     p.add_argument("--controller", default=None, choices=tuple(registry.names()),
                    help="default: the scenario's (ftsmc)")
     p.add_argument("--host", default=DEFAULT_HOST,
