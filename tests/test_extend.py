@@ -287,3 +287,27 @@ def test_entry_point_plugin_registers_its_controller(tmp_path, monkeypatch):
         assert r.complete and np.all(r.tau == 0.0)
     finally:
         registry.unregister("zero-demo")
+
+
+def test_viewer_runs_a_user_controller_headless():
+    """The viewer (no browser) drives a user's Python PD like a built-in: time advances, the
+    scene follows the hull, its missing diagnostic channels read "n/a", and it is offered
+    in the controller dropdown."""
+    from ftsmc_mj import viewer
+    from ftsmc_mj.viewer import app
+
+    vw = viewer.Viewer(config.scenario("paper-4.2", controller=PD), port=0, speed=20.0)
+    vw.start(background=False)
+    try:
+        vw.release()
+        vw.step_frame(sim_seconds=0.5)
+        vw.pause()
+        for _ in range(app.SLOW_EVERY):
+            vw.step_frame()
+        assert vw.sim_time == pytest.approx(0.5)
+        eta = vw.session.sim.row("eta")
+        assert np.allclose(vw.scene.vessel.position, [eta[0], eta[1], 0.0])
+        assert "n/a" in vw.panel.readouts.content
+        assert PD in vw.panel.setup.controller.options
+    finally:
+        vw.stop()
