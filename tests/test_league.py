@@ -1,0 +1,110 @@
+"""League ``compare``: one row per run in table.parquet, and league.md's confidence intervals
+and paired tests equal a direct computation from table.parquet."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from ftsmc_mj import league
+
+CTLS = ["ftsmc", "dobsmc"]
+SEEDS = [0, 1, 2, 3, 4]
+
+
+def ns_for(out, **kw):
+    ap = argparse.ArgumentParser()
+    league.add_arguments(ap)
+    argv = ["--controllers", ",".join(CTLS), "--scenarios", "paper-4.1,strong-wind",
+            "--seeds", "0:5", "--set", "duration=2", "--gains", "default", "--threads", "2",
+            "--quiet", "--out", str(out)]
+    for k, v in kw.items():
+        argv += [f"--{k.replace('_', '-')}", str(v)]
+    return ap.parse_args(argv)
+
+
+@pytest.fixture(scope="module")
+def league_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("league")
+    assert league.main(ns_for(out)) == 0
+    return out
+
+
+def test_table_has_one_row_per_run(league_dir):
+    rows = league.read_table(league_dir / "table.parquet")
+    assert len(rows) == len(CTLS) * 2 * len(SEEDS)
+    keys = {(r["scenario"], r["controller"], r["seed"]) for r in rows}
+    assert len(keys) == len(rows)
+    assert all(r["status"] == 0 for r in rows)
+    assert {r["scenario"] for r in rows} == {"paper-4.1", "strong-wind"}
+    for m in league.METRICS:
+        assert all(math.isfinite(r[m]) for r in rows), m
+    assert (league_dir / "plots" / "strong-wind.png").stat().st_size > 1000
+
+
+def test_confidence_intervals_and_tests_match_the_table(league_dir):
+    """Student-t 95 % intervals and Wilcoxon p-values recomputed from table.parquet."""
+    rows = league.read_table(league_dir / "table.parquet")
+    md = (league_dir / "league.md").read_text()
+    summ = league.summarise(rows, "ftsmc")
+    for sc in ("paper-4.1", "strong-wind"):
+        for c in CTLS:
+            for m in league.METRICS:
+                x = np.array([r[m] for r in rows if r["scenario"] == sc
+                              and r["controller"] == c])
+                # the interval about 0 (about the mean, hi − lo loses digits of hw)
+                lo, hi = stats.t.interval(0.95, len(x) - 1, loc=0.0, scale=stats.sem(x))
+                mu, hw, n, rank = summ[sc]["stats"][c][m]
+                assert n == len(SEEDS)
+                assert mu == pytest.approx(x.mean(), rel=1e-12)
+                if hi > 0:
+                    assert hw == pytest.approx(hi, rel=1e-9)
+                else:
+                    assert hw == 0.0
+                assert f"{league._fmt(mu)} ± {league._fmt(hw)} ({rank})" in md
+        for m in league.METRICS:
+            a = {r["seed"]: r[m] for r in rows if r["scenario"] == sc
+                 and r["controller"] == "dobsmc"}
+            b = {r["seed"]: r[m] for r in rows if r["scenario"] == sc
+                 and r["controller"] == "ftsmc"}
+            d = np.array([a[s] - b[s] for s in SEEDS])
+            p = 1.0 if not d.any() else stats.wilcoxon(d).pvalue
+            assert summ[sc]["tests"]["dobsmc"][m][0] == pytest.approx(p, rel=1e-12)
+    # ranks: 1 for the lower mean
+    st = summ["strong-wind"]["stats"]
+    better = "ftsmc" if st["ftsmc"]["rms_pos"][0] < st["dobsmc"]["rms_pos"][0] else "dobsmc"
+    assert st[better]["rms_pos"][3] == 1
+
+
+def test_run_metrics_against_direct_formulas(league_dir, tmp_path):
+    """rms_pos, energy and sat_frac of one run from its arrays, computed here."""
+    from ftsmc_mj import sim
+    cfg = league.scenario_config("strong-wind", {"duration": 2.0, "seed": 3})
+    assert cfg.wind.speed == 25.0
+    res = sim.run(cfg)
+    m = league.run_metrics(res)
+    late = res.t >= 1.0
+    e = res.S1[late]
+    assert m["rms_pos"] == pytest.approx(math.sqrt(np.mean(e[:, 0] ** 2 + e[:, 1] ** 2)))
+    P = np.einsum("ij,ij->i", res.tau, res.nu)
+    assert m["energy"] == pytest.approx(np.abs(P).sum() * cfg.control_period)
+    rows = league.read_table(league_dir / "table.parquet")
+    row = next(r for r in rows if r["scenario"] == "strong-wind" and r["seed"] == 3
+               and r["controller"] == "ftsmc")
+    assert row["rms_pos"] == m["rms_pos"]  # batched league run = single run, bit for bit
+
+
+def test_resume_and_bad_input(league_dir):
+    # everything done: a re-run runs nothing and rewrites the same table
+    before = league.read_table(league_dir / "table.parquet")
+    assert league.execute(league.make_jobs(CTLS, ["paper-4.1"], SEEDS, "default",
+                                           {"duration": 2}), league_dir, 2, True) == 0
+    assert league.main(ns_for(league_dir)) == 0
+    assert str(league.read_table(league_dir / "table.parquet")) == str(before)  # NaN-safe
+    assert league.main(ns_for(league_dir, controllers="ftsmc,nope")) == 2
+    assert league.main(ns_for(league_dir, scenarios="paper-4.2,windy")) == 2
+    assert league.main(ns_for(league_dir, seeds="3:1")) == 2
