@@ -23,21 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .controller import FTSMC, FTSMCGains, _diag
+from .controller import FTSMC, CompiledController, FTSMCGains, _diag
 from .hydro import design_f3, mv3, n2b3, wrap_angle
+from .registry import register_controller
 from .validation import ConfigError, check_number
-
-try:  # the controller registry (open-testbed issue); see the note at the end of the module
-    from .controller import CompiledController
-    from .registry import register_controller
-except ImportError:  # pragma: no cover - until the registry is on main
-    CompiledController = object  # type: ignore[assignment,misc]
-
-    def register_controller(name, gains, description=""):  # type: ignore[no-redef]
-        def deco(cls):
-            cls.name, cls.gains_class, cls.description = name, gains, description
-            return cls
-        return deco
 
 NAN = math.nan
 DIAG3 = tuple[float, float, float]
@@ -333,7 +322,3 @@ class FTSMCBLGains(FTSMCGains):
 class FTSMCBL(FTSMC):
     """The paper's FTSMC (``controller.ftsmc_kernel``) with its boundary layer on by default
     (``FTSMCBLGains``): the same law with sgn(S) → sat(S/φ)."""
-
-
-# Note: until the controller registry is on main, ``CompiledController`` and
-# ``register_controller`` above are stand-ins (the kernels are tested directly).

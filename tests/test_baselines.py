@@ -172,3 +172,57 @@ def test_bad_gains_name_the_field():
         bl.STAGains(k3=-0.1)
     with pytest.raises(ConfigError, match="gains.omega_i"):
         bl.PIDGains(omega_i=(1.0, 2.0))
+
+
+# ------------------------------------------------------------------ closed loop
+# Bounds stated: in the design plant (the paper's eq. 29 model, the controller's model exact)
+# without wind, current or saturation, each baseline's error goes to 0; the PID's slowest
+# closed-loop pole is the integrator's (s ≈ −ω_i for Fossen's ω_i = ω_n/10: a 20 s time
+# constant), so it is checked to decay, the others to reach numerical zero / the layer's band.
+@pytest.fixture(scope="module")
+def design_runs():
+    from ftsmc_mj import batch, config
+    cfgs = [config.scenario("calm", controller=c, duration=60.0, **{"plant.model": "design"})
+            for c in ("pid", "sta", "ftsmc-bl")]
+    assert not any(c.saturation.enabled or c.wind.enabled or c.current.enabled for c in cfgs)
+    return dict(zip(("pid", "sta", "ftsmc-bl"), batch.run_batch(cfgs, nthread=2)))
+
+
+def _pos_err(res, t0, t1):
+    sel = (res.t >= t0) & (res.t < t1)
+    return np.abs(res.S1[sel]).max(axis=0)
+
+
+def test_pid_tracks_the_circle_in_the_design_plant(design_runs):
+    res = design_runs["pid"]
+    assert res.complete
+    e_mid, e_end = _pos_err(res, 30, 40), _pos_err(res, 50, 60)
+    assert np.all(e_end < 0.02) and e_end[2] < 2e-3  # m, m, rad
+    assert np.all(e_end < 0.6 * e_mid)  # still decaying: the integrator pole, ~e^(-20/20)
+
+
+def test_sta_tracks_the_circle_in_the_design_plant(design_runs):
+    res = design_runs["sta"]
+    assert res.complete
+    assert np.all(_pos_err(res, 50, 60) < 1e-9)
+
+
+def test_ftsmc_bl_tracks_the_circle_in_the_design_plant(design_runs):
+    res = design_runs["ftsmc-bl"]
+    assert res.complete and res.config.gains.boundary_layer == bl.BL_DEFAULT
+    assert np.all(_pos_err(res, 50, 60) < 1e-6)
+
+
+def test_compute_equals_kernel_through_the_registry():
+    """The registered classes: compute() = the kernel with pack()'s P (contract)."""
+    from ftsmc_mj import registry
+    for name, kern in (("pid", bl.pid_kernel), ("sta", bl.sta_kernel)):
+        ctl = registry.get(name).build()
+        assert registry.get(name).compiled
+        eta, eta_dot, nu, yd, yd1, yd2 = random_state()
+        ctl.reset(eta, eta_dot)
+        st = ctl.state.copy()
+        ref = call(kern, ctl.P.copy(), st, 0.0, eta, eta_dot, nu, yd, yd1, yd2, 1e-3)
+        o = ctl.compute(0.0, eta, eta_dot, nu, yd, yd1, yd2, 1e-3)
+        np.testing.assert_array_equal(o.tau_cmd, ref[0:3])
+        np.testing.assert_array_equal(ctl.state, st)
