@@ -20,12 +20,20 @@ trial's value is J averaged over the training seeds (the gust noise streams).
 (the untuned value); then the sampler proposes ``--trials`` − 1 more. Every gain searched is
 one scalar for all three axes (a diagonal gain ×I₃), log-uniform in the range ``SPACES``
 gives (wide: about two decades either side of the defaults); exponents and discrete choices
-stay at their defaults. Samplers (Optuna): CMA-ES (``cmaes``; default when all searched
-gains are continuous, which all built-in spaces are) starting at the defaults with Optuna's
-σ0 = range/6 in log space, one generation of ``popsize`` trials per batch; or TPE
-(multivariate, constant liar for the batch). Trials are asked in groups; one
-``batch.run_batch`` runs the group × the training seeds on the batched engine. The budget is
-the number of runs: trials × training seeds, each of the scenario's duration.
+stay at their defaults. Samplers (Optuna): TPE (default; multivariate, constant liar for the
+trials of a batch, the first 2 groups drawn uniformly in the log box), or CMA-ES
+(``--sampler cmaes``, every built-in space is continuous; mean started at the centre of the
+log box, Optuna's σ0 = range/6, one generation of ``popsize`` trials per batch). Trials are
+asked in groups (8 by default); one ``batch.run_batch`` runs the group × the training seeds
+on the batched engine. The budget is the number of runs: trials × training seeds, each of
+the scenario's duration.
+
+Why TPE by default, not CMA-ES: started from each controller's defaults (as a first version
+did), CMA-ES makes the result depend on how good the defaults are — and the baselines'
+defaults are the straw men this command exists to replace. Measured on the DOB-SMC (paper-4.2,
+4 training seeds; J = 1915 at its defaults): CMA-ES from the defaults had reached J = 20.8
+after 72 trials, TPE reached 11.19 in 96. TPE's uniform start explores the same box the same
+way for every controller; CMA-ES (from the box centre) stays available.
 
 After the search, the best gains and the defaults are evaluated on held-out seeds
 (``--eval-seeds``, disjoint from the training seeds).
@@ -176,16 +184,15 @@ def _popsize(n: int) -> int:
     return 4 + int(math.floor(3 * math.log(n)))
 
 
-def make_sampler(st: TuneSettings, x0: dict, n_done: int):
+def make_sampler(st: TuneSettings, n_done: int):
+    """TPE (default) or CMA-ES, seeded by ``seed`` + finished trials (module docstring)."""
     import optuna
     seed = st.seed + n_done
     if st.sampler == "cmaes":
-        import warnings
-        warnings.filterwarnings("ignore", message=".*x0.*deprecated", category=FutureWarning)
-        return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, popsize=st.group,
+        return optuna.samplers.CmaEsSampler(seed=seed, popsize=st.group,
                                             warn_independent_sampling=False)
     return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True,
-                                      n_startup_trials=max(st.group, 10),
+                                      n_startup_trials=2 * st.group,
                                       warn_independent_sampling=False)
 
 
@@ -238,7 +245,7 @@ def tune(st: TuneSettings, out: Path, nthread: int = 0, quiet: bool = False,
         study.set_user_attr("command", command)
         study.enqueue_trial(x0)  # trial 0: the untuned defaults
     n_done = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
-    study.sampler = make_sampler(st, x0, n_done)
+    study.sampler = make_sampler(st, n_done)
     dists = _distributions(st.space)
     t0 = time.perf_counter()
     interrupted = False
@@ -426,9 +433,10 @@ def add_arguments(p) -> None:
     p.add_argument("--eval-seeds", default="0:20",
                    help="held-out seeds for the final evaluation (default 0:20; '' = none)")
     p.add_argument("--sampler", default="auto",
-                   help="auto (CMA-ES when all searched gains are continuous), cmaes or tpe")
+                   help="auto (= tpe), tpe or cmaes (CMA-ES from the centre of the box; "
+                        "needs every searched gain continuous, as the built-in spaces are)")
     p.add_argument("--group", type=int, default=0,
-                   help="trials per batch (0: CMA-ES popsize 4+3 ln d, or 8 for TPE)")
+                   help="trials per batch (0: 8 for TPE, the popsize 4+3 ln d for CMA-ES)")
     p.add_argument("--seed", type=int, default=0, help="sampler seed (default 0)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=lo:hi",
                    help="search gain NAME log-uniformly in [lo, hi] (adds to or replaces "
@@ -458,7 +466,7 @@ def settings_from(ns) -> TuneSettings:
                           sorted(set(train) & set(evs)))
     sampler = check_choice("--sampler", ns.sampler, ("auto", "cmaes", "tpe"))
     if sampler == "auto":
-        sampler = "cmaes"  # every searched gain is a continuous float here
+        sampler = "tpe"  # module docstring: why not CMA-ES by default
     if not 0 <= ns.group <= 4096:
         raise ConfigError("--group", "must be in [0, 4096] (0: auto)", ns.group)
     group = ns.group or (_popsize(len(space)) if sampler == "cmaes" else 8)

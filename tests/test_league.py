@@ -108,3 +108,36 @@ def test_resume_and_bad_input(league_dir):
     assert league.main(ns_for(league_dir, controllers="ftsmc,nope")) == 2
     assert league.main(ns_for(league_dir, scenarios="paper-4.2,windy")) == 2
     assert league.main(ns_for(league_dir, seeds="3:1")) == 2
+
+
+# ------------------------------------------------------------------ shipped presets
+def test_shipped_presets_reproduce_their_objective():
+    """Each ``presets/tuned/<c>.toml``: a valid [gains] table for c whose header names the
+    tune command; its gains on the command's training seeds give the header's objective."""
+    import re
+    import tomllib
+
+    from ftsmc_mj import batch, presets, registry, tune
+    from ftsmc_mj.sweep import parse_seeds
+    ctls = presets.available("tuned")
+    assert set(ctls) >= {"ftsmc", "ftsmc-bl", "dobsmc", "pid", "sta"}
+    cfgs, expect = [], []
+    for c in ctls:
+        text = presets.path("tuned", c).read_text()
+        cmd = re.search(r"^# Produced by: (python -m ftsmc_mj tune .*)$", text, re.M).group(1)
+        assert f"--controller {c} " in cmd and "--scenario paper-4.2" in cmd
+        best = float(re.search(r"training seeds: best ([0-9.e+-]+),", text).group(1))
+        seeds = parse_seeds(re.search(r"--train-seeds (\S+)", cmd).group(1))
+        gains = tomllib.loads(text)["gains"]
+        assert gains == presets.load("tuned", c)
+        registry.get(c).make_gains(gains)  # valid
+        base = tune.base_config("paper-4.2", c, {})
+        ov = {f"gains.{k}": v for k, v in gains.items()}
+        cfgs += [league.cfgmod.apply_overrides(base, {**ov, "seed": s}) for s in seeds]
+        expect.append((c, best, len(seeds)))
+    res = batch.run_batch(cfgs, nthread=2)
+    i = 0
+    for c, best, n in expect:
+        J = np.mean([tune.run_objective(r)["J"] for r in res[i:i + n]])
+        i += n
+        assert J == pytest.approx(best, rel=1e-5), c

@@ -23,7 +23,8 @@ def ns_for(out, **kw):
     ap = argparse.ArgumentParser()
     tune.add_arguments(ap)
     argv = ["--controller", CTL, "--trials", "8", "--group", "4", "--train-seeds", "1000:1002",
-            "--eval-seeds", "7", "--set", "duration=3", "--threads", "2", "--quiet",
+            "--eval-seeds", "7", "--set", "duration=3", "--threads", "2", "--quiet", "--sampler",
+            "cmaes",
             "--out", str(out)]
     for k, v in kw.items():
         argv += [f"--{k.replace('_', '-')}", str(v)]
