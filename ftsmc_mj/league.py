@@ -121,24 +121,36 @@ def preset_gains(controller: str, preset: str) -> dict | None:
 
 
 # ------------------------------------------------------------------ the runs
+def parse_entry(entry: str, preset: str) -> tuple[str, str, str]:
+    """``name`` or ``name@preset`` → (label, controller name, preset). ``ftsmc@default`` is
+    the FTSMC with its default (the paper's eq. 37) gains whatever ``--gains`` says."""
+    name, _, p = entry.partition("@")
+    return entry, name, p or preset
+
+
 def make_jobs(controllers: list[str], scenarios: list[str], seeds: list[int],
               preset: str, sets: dict[str, Any]) -> list[dict]:
+    """One job per (scenario, controller entry, seed); an entry is ``name[@preset]``."""
     jobs = []
     for sc in scenarios:
-        for ctl in controllers:
-            gains = preset_gains(ctl, preset)
+        for entry in controllers:
+            label, ctl, pre = parse_entry(entry, preset)
+            gains = preset_gains(ctl, pre)
             for seed in seeds:
                 ov = {"controller": ctl, **sets, "seed": seed}
                 if gains:
                     ov.update({f"gains.{k}": v for k, v in gains.items()})
-                jobs.append({"scenario": sc, "controller": ctl, "seed": seed,
-                             "gains": "tuned" if gains else "default", "overrides": ov})
+                jobs.append({"scenario": sc, "controller": label, "seed": seed,
+                             "gains": pre if gains else "default", "overrides": ov})
     return jobs
 
 
 def job_id(job: dict) -> str:
     from .sweep import run_id
-    return run_id({"scenario": job["scenario"], **job["overrides"]})
+    key = {"scenario": job["scenario"], **job["overrides"]}
+    if job["controller"] != job["overrides"]["controller"]:
+        key["label"] = job["controller"]
+    return run_id(key)
 
 
 def job_config(job: dict) -> cfgmod.Config:
@@ -234,13 +246,16 @@ def _fmt(x: float) -> str:
     return f"{x:.3g}" if 1e-3 <= a < 1e4 else f"{x:.2e}"
 
 
-def summarise(rows: list[dict], reference: str = "ftsmc") -> dict:
+def summarise(rows: list[dict], reference: str = "ftsmc",
+              order: list[str] | None = None) -> dict:
     """Per scenario, per controller, per metric: mean, CI half-width, n, rank; and the paired
-    test against ``reference``."""
+    test against ``reference``. Controllers in ``order`` (default: as they appear)."""
     out: dict[str, Any] = {}
     for sc in sorted({r["scenario"] for r in rows}, key=_scenario_order):
         rs = [r for r in rows if r["scenario"] == sc]
         ctls = list(dict.fromkeys(r["controller"] for r in rs))
+        if order:
+            ctls = [c for c in order if c in ctls] + [c for c in ctls if c not in order]
         res: dict[str, Any] = {"controllers": ctls, "stats": {}, "tests": {}, "failed": {}}
         for c in ctls:
             cr = [r for r in rs if r["controller"] == c]
@@ -249,8 +264,8 @@ def summarise(rows: list[dict], reference: str = "ftsmc") -> dict:
                                for m in METRICS}
         for m in METRICS:
             means = [(res["stats"][c][m][0], c) for c in ctls]
-            order = sorted((mu, c) for mu, c in means if math.isfinite(mu))
-            for rank, (_, c) in enumerate(order, 1):
+            by_mean = sorted((mu, c) for mu, c in means if math.isfinite(mu))
+            for rank, (_, c) in enumerate(by_mean, 1):
                 res["stats"][c][m] = (*res["stats"][c][m], rank)
             for mu, c in means:
                 if not math.isfinite(mu):
@@ -273,8 +288,9 @@ def _scenario_order(name: str):
     return (names.index(name) if name in names else len(names), name)
 
 
-def league_markdown(rows: list[dict], reference: str = "ftsmc", header: str = "") -> str:
-    summ = summarise(rows, reference)
+def league_markdown(rows: list[dict], reference: str = "ftsmc", header: str = "",
+                    order: list[str] | None = None) -> str:
+    summ = summarise(rows, reference, order)
     seeds = sorted({r["seed"] for r in rows})
     lines = [f"# League table{header}", "",
              f"{len(rows)} runs: seeds {seeds[0]}..{seeds[-1]} ({len(seeds)} per controller "
@@ -282,7 +298,9 @@ def league_markdown(rows: list[dict], reference: str = "ftsmc", header: str = ""
              "over seeds (Student's t, mean ± t₀.₉₇₅,ₙ₋₁·s/√n, s with ddof = 1), then the "
              "rank (1 = lowest mean; lower is better for every metric). Metrics are defined "
              "in `ftsmc_mj/league.py`; \"late\" = the second half of the run.", ""]
-    gains = {(r["controller"]): r["gains"] for r in rows}
+    gains = {r["controller"]: r["gains"] for r in rows}
+    if order:
+        gains = {c: gains[c] for c in order if c in gains}
     lines.append("Gains: " + ", ".join(f"{c}: {g}" for c, g in gains.items()) + ".")
     lines.append("")
     for sc, res in summ.items():
@@ -318,7 +336,7 @@ def league_markdown(rows: list[dict], reference: str = "ftsmc", header: str = ""
     return "\n".join(lines)
 
 
-def box_plots(rows: list[dict], out: Path) -> list[Path]:
+def box_plots(rows: list[dict], out: Path, order: list[str] | None = None) -> list[Path]:
     from . import figures
     plt = figures.plt
     out.mkdir(parents=True, exist_ok=True)
@@ -326,6 +344,8 @@ def box_plots(rows: list[dict], out: Path) -> list[Path]:
     for sc in sorted({r["scenario"] for r in rows}, key=_scenario_order):
         rs = [r for r in rows if r["scenario"] == sc and r["status"] == 0]
         ctls = list(dict.fromkeys(r["controller"] for r in rows if r["scenario"] == sc))
+        if order:
+            ctls = [c for c in order if c in ctls] + [c for c in ctls if c not in order]
         fig, axes = plt.subplots(2, 4, figsize=(13, 6), dpi=80)
         for ax, m in zip(axes.ravel(), METRICS):
             data = [[r[m] for r in rs if r["controller"] == c and math.isfinite(r[m])]
@@ -353,7 +373,9 @@ def read_table(path: Path) -> list[dict]:
 def add_arguments(p) -> None:
     """The league flags of ``compare`` (``cli`` adds them to the sub-parser)."""
     p.add_argument("--controllers", default="ftsmc,ftsmc-bl,dobsmc,pid,sta",
-                   help="controllers, comma-separated (default ftsmc,ftsmc-bl,dobsmc,pid,sta)")
+                   help="controllers, comma-separated (default ftsmc,ftsmc-bl,dobsmc,pid,sta);"
+                        " name@tuned or name@default picks that entry's gains (e.g. "
+                        "ftsmc@default,ftsmc: the paper's and the tuned FTSMC side by side)")
     p.add_argument("--scenarios", default="paper-4.1,paper-4.2,strong-wind,mismatch",
                    help="scenarios, comma-separated (default paper-4.1,paper-4.2,"
                         "strong-wind,mismatch)")
@@ -384,18 +406,26 @@ def main(ns) -> int:
     from .sweep import parse_seeds, write_table
     try:
         ctls = _list("--controllers", ns.controllers)
+        if ns.gains not in ("tuned", "default"):
+            raise ConfigError("--gains", "must be tuned or default", ns.gains)
         for c in ctls:
-            if c not in registry.names():
+            _, name, pre = parse_entry(c, ns.gains)
+            if name not in registry.names():
                 raise ConfigError("--controllers", f"each must be one of "
-                                  f"{', '.join(registry.names())}", c)
+                                  f"{', '.join(registry.names())} (optionally @tuned or "
+                                  "@default)", c)
+            if pre not in ("tuned", "default"):
+                raise ConfigError("--controllers", "a preset after @ must be tuned or "
+                                  "default", c)
         scs = _list("--scenarios", ns.scenarios)
         for s in scs:
             if s not in scenario_names():
                 raise ConfigError("--scenarios", f"each must be one of "
                                   f"{', '.join(scenario_names())}", s)
         seeds = parse_seeds(ns.seeds)
-        if ns.gains not in ("tuned", "default"):
-            raise ConfigError("--gains", "must be tuned or default", ns.gains)
+        if ns.reference not in ctls:
+            raise ConfigError("--reference", "must be one of the --controllers entries",
+                              ns.reference)
         if not 0 <= ns.threads <= 256:
             raise ConfigError("--threads", "must be in [0, 256] (0: all cores)", ns.threads)
         sets = cfgmod.parse_sets(ns.sets)
@@ -419,9 +449,9 @@ def main(ns) -> int:
     if rows:
         write_table(rows, out / "table.parquet")
         rows = read_table(out / "table.parquet")
-        (out / "league.md").write_text(league_markdown(rows, ns.reference) + "\n")
+        (out / "league.md").write_text(league_markdown(rows, ns.reference, order=ctls) + "\n")
         if not ns.no_plots:
-            box_plots(rows, out / "plots")
+            box_plots(rows, out / "plots", ctls)
     if code == 130:
         print(f"interrupted: {len(rows)} finished runs kept in {out} (re-run to resume)",
               file=sys.stderr)

@@ -12,7 +12,7 @@ from scipy import stats
 
 from ftsmc_mj import league
 
-CTLS = ["ftsmc", "dobsmc"]
+CTLS = ["dobsmc", "ftsmc"]
 SEEDS = [0, 1, 2, 3, 4]
 
 
@@ -44,6 +44,10 @@ def test_table_has_one_row_per_run(league_dir):
     for m in league.METRICS:
         assert all(math.isfinite(r[m]) for r in rows), m
     assert (league_dir / "plots" / "strong-wind.png").stat().st_size > 1000
+    md = (league_dir / "league.md").read_text()
+    for sc in ("paper-4.1", "strong-wind"):  # controllers in the order given
+        part = md[md.index(f"## {sc}"):]
+        assert part.index("| dobsmc |") < part.index("| ftsmc |")
 
 
 def test_confidence_intervals_and_tests_match_the_table(league_dir):
