@@ -61,11 +61,12 @@ def test_confidence_intervals_and_tests_match_the_table(league_dir):
                 x = np.array([r[m] for r in rows if r["scenario"] == sc
                               and r["controller"] == c])
                 # the interval about 0 (about the mean, hi − lo loses digits of hw)
-                lo, hi = stats.t.interval(0.95, len(x) - 1, loc=0.0, scale=stats.sem(x))
+                sem = stats.sem(x)
                 mu, hw, n, rank = summ[sc]["stats"][c][m]
                 assert n == len(SEEDS)
                 assert mu == pytest.approx(x.mean(), rel=1e-12)
-                if hi > 0:
+                if sem > 0:
+                    _, hi = stats.t.interval(0.95, len(x) - 1, loc=0.0, scale=sem)
                     assert hw == pytest.approx(hi, rel=1e-9)
                 else:
                     assert hw == 0.0
