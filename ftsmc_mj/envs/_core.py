@@ -1,0 +1,279 @@
+r"""The compiled step shared by the single and the vector Gymnasium environments.
+
+One hull-step (``hull_step``) is one control period h of the very plant ``sim.run`` drives:
+``plant.plant_pre_step`` (τ into ``ctrl``, the wind of t_k held over the period, the plant's
+signals at t_k), ``native.step_function()`` called through its address (``call_step``):
+``n_sub`` MuJoCo RK4 steps with the per-stage callback (damping, current, Coriolis terms),
+then ``post_step`` (the gust for t_{k+1}, state checks). Only the controller is replaced
+by the agent's action. The single env calls ``hull_step`` once per ``env.step``; the vector
+env calls ``step_many``, a numba ``prange`` over N hulls (one MjData each, as ``batch``'s
+``"threads"`` engine), so a row of the vector env is the same machine code on the same
+numbers as a single env: bit-identical.
+
+Layouts (float64, public through ``OBS_NAMES`` / ``INFO_SLICES``):
+
+* observation (18,): e = η − y_d (ψ wrapped to [−π, π)), ė = η̇ − ẏ_d, ν, y_d, ẏ_d, ÿ_d, all
+  at t_{k+1} (NED but ν, body);
+* info row (``I_SIZE``): t_{k+1}, η, η̇, ν, y_d, ẏ_d, ÿ_d (at t_{k+1}); the clipped action,
+  τ_cmd = a ⊙ scale, and the plant's signals over [t_k, t_{k+1}) (ν, η̇ at t_k, τ applied,
+  w_env, wind, D of eq. 8); the gust speed over the step; the reward.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+
+import numpy as np
+from llvmlite import ir
+from numba import carray, njit, prange, types
+from numba.extending import intrinsic
+
+from .. import hydro
+from ..controller import F_BETA, F_EPS, F_K, F_MINV, F_PHI, F_PQ, _switch
+from ..controller import F_D as F_DAMP
+from ..controller import sig as sig_pow
+from ..plant import plant_post_step, plant_pre_step_io
+from ..reference import evaluate
+from ..rows import STATUS_BAD_CMD, STATUS_BOUND, STATUS_NONFINITE, STATUS_OK, STATUS_WARNING
+
+N_OBS = 18         # 21 with the observer's D̂ (``observe_d_hat``)
+OBS_NAMES = ("e", "e_dot", "nu", "y_d", "y_d_dot", "y_d_ddot", "D_hat")  # 3 each, in order
+
+I_T, I_ETA, I_ETA_DOT, I_NU, I_YD, I_YD1, I_YD2 = 0, 1, 4, 7, 10, 13, 16
+I_ACTION, I_TAU_CMD, I_SIG = 19, 22, 25          # I_SIG: the 18 signals of plant_pre_step
+I_GUST, I_REWARD, I_ZERO = 43, 44, 45            # I_ZERO: 3 entries that stay zero (w_exo)
+I_DHAT = 48
+I_SIZE = 51
+#: observer state per hull: z (0:3), the observer term of eq. 10 at the current step (3:6)
+Z_SIZE = 6
+
+#: info key -> (start, length) in the info row
+INFO_SLICES = {
+    "t": (I_T, 1), "eta": (I_ETA, 3), "eta_dot": (I_ETA_DOT, 3), "nu": (I_NU, 3),
+    "y_d": (I_YD, 3), "y_d_dot": (I_YD1, 3), "y_d_ddot": (I_YD2, 3),
+    "action": (I_ACTION, 3), "tau_cmd": (I_TAU_CMD, 3), "tau": (I_SIG + 6, 3),
+    "w_env": (I_SIG + 9, 3), "wind": (I_SIG + 12, 3), "D_true": (I_SIG + 15, 3),
+    "gust": (I_GUST, 1), "D_hat": (I_DHAT, 3),
+}
+
+
+def step_address() -> int:
+    """Address of ``native.step_function()`` (``ftsmc_step``), for ``call_step``."""
+    from .. import native
+    return int(ctypes.cast(native.step_function(), ctypes.c_void_p).value)
+
+
+@intrinsic
+def call_step(typingctx, addr, mptr, dptr, nsub):
+    """``ftsmc_step(mptr, dptr, nsub)`` through its address (an int64 argument).
+
+    Why not the ctypes function as an argument, as the closed loop's ``_run_chunk`` takes it: numba
+    unboxes a ctypes function argument in ~10 µs on every call from Python (measured here:
+    12.3 against 2.3 µs for a call with 12 arrays), which is once per chunk there but would
+    be once per ``env.step`` here. An address stays a plain integer, so the kernels cache."""
+    sig = types.int64(types.int64, types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        fnty = ir.FunctionType(i64, [i64, i64, i64])
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        return builder.call(fn, [args[1], args[2], args[3]])
+
+    return sig, codegen
+
+
+@njit(cache=True, nogil=True)
+def reference(RP: np.ndarray, t: float, yd: np.ndarray, yd_dot: np.ndarray,
+              yd_ddot: np.ndarray) -> None:
+    """y_d(t), ẏ_d(t), ÿ_d(t) (NED) of the packed reference ``RP`` (any ``reference.KINDS``;
+    the paper's circle of eq. 34 by default): the one place the environments evaluate it,
+    through ``reference.evaluate`` as the closed loop does."""
+    evaluate(RP, t, yd, yd_dot, yd_ddot)
+
+
+def packed_reference(cfg) -> np.ndarray:
+    """The packed reference handed to ``reference`` (pair of this module's one wrapper)."""
+    return np.ascontiguousarray(cfg.reference.packed(), dtype=np.float64)
+
+
+@njit(cache=True, nogil=True)
+def post_step(k, P, env, seed, qpos, qvel) -> int:
+    """After MuJoCo's step k: the gust for t_{k+1} (``env[0]``, ``plant.plant_post_step``),
+    then the closed loop's state checks (those of its ``step_post``, ``_loop_template.py``,
+    which lives in the generated loop module; bounds in ``sim.STATUS_TEXT``)."""
+    env[0] = plant_post_step(P, env[0], seed, k)
+    for i in range(3):
+        if not (math.isfinite(qpos[i]) and math.isfinite(qvel[i])):
+            return STATUS_NONFINITE
+    if (abs(qpos[0]) > 1e7 or abs(qpos[1]) > 1e7 or abs(qvel[0]) > 100.0
+            or abs(qvel[1]) > 100.0 or abs(qvel[2]) > 10.0):
+        return STATUS_BOUND
+    return STATUS_OK
+
+
+@njit(cache=True, nogil=True)
+def observer_output(CP, zs, qpos, qvel, dhat) -> None:
+    r"""The TSM disturbance observer's term and estimate at the current state (eq. 9, 12):
+
+    S = z − η̇ (9), o = −K S − β sgn(S) − ε sig^{p/q}(S) − F(x) sgn(S), D̂ = o − f(x) (12),
+
+    with the FTSMC's packed gains and model ``CP`` (``controller.F_*`` layout) and the same
+    operations, in the same order, as ``controller.ftsmc_kernel``. Stores o in ``zs[3:6]``
+    (for ``observer_advance``) and D̂ (NED; m/s², m/s², rad/s²) in ``dhat``."""
+    psi = qpos[2]
+    c, s = math.cos(psi), math.sin(psi)
+    u, v, r = hydro.n2b3(c, s, qvel[0], qvel[1], qvel[2])
+    Minv = CP[F_MINV:F_MINV + 9].reshape(3, 3)
+    D = CP[F_DAMP:F_DAMP + 9].reshape(3, 3)
+    f = hydro.design_f3(Minv, D, c, s, u, v, r)
+    phi, pq = CP[F_PHI], CP[F_PQ]
+    for i in range(3):
+        S = zs[i] - qvel[i]                                               # (9)
+        sw = _switch(S, phi)
+        o = (-CP[F_K + i] * S - CP[F_BETA + i] * sw - CP[F_EPS + i] * sig_pow(S, pq)
+             - abs(f[i]) * sw)
+        zs[3 + i] = o
+        dhat[i] = o - f[i]                                                # (12)
+
+
+@njit(cache=True, nogil=True)
+def observer_advance(CP, zs, qpos, tau_cmd, h) -> None:
+    r"""ż = o + g(x) ν̂ of eq. 10 over one period (Euler, as the FTSMC), with the agent's
+    command in place of the FTSMC's: g(x) ν̂ = R(ψ) M⁻¹ τ_cmd (eq. 33; ν̂ before saturation,
+    so that D̂ estimates D = g Δu + d of eq. 8)."""
+    psi = qpos[2]
+    c, s = math.cos(psi), math.sin(psi)
+    Minv = CP[F_MINV:F_MINV + 9].reshape(3, 3)
+    m0, m1, m2 = hydro.mv3(Minv, tau_cmd[0], tau_cmd[1], tau_cmd[2])
+    g0, g1, g2 = hydro.b2n3(c, s, m0, m1, m2)
+    zs[0] += h * (zs[3] + g0)
+    zs[1] += h * (zs[4] + g1)
+    zs[2] += h * (zs[5] + g2)
+
+
+@njit(cache=True, nogil=True)
+def observe(qpos, qvel, RP, t, cost, obs, info) -> None:
+    """Observation and info (state part) at time t, and the reward of eq. (R) of docs/gym.md:
+
+    r = −(w_n e_n² + w_e e_e² + w_ψ e_ψ² + λ Σ a_i²), ``cost`` = [w_n, w_e, w_ψ, λ], with
+    e = η − y_d (ψ wrapped) at t and a the (clipped) action in ``info``."""
+    yd = info[I_YD:I_YD + 3]
+    yd1 = info[I_YD1:I_YD1 + 3]
+    yd2 = info[I_YD2:I_YD2 + 3]
+    reference(RP, t, yd, yd1, yd2)
+    psi = qpos[2]
+    c, s = math.cos(psi), math.sin(psi)
+    u, v, r = hydro.n2b3(c, s, qvel[0], qvel[1], qvel[2])
+    info[I_T] = t
+    info[I_NU], info[I_NU + 1], info[I_NU + 2] = u, v, r
+    rew = 0.0
+    for i in range(3):
+        info[I_ETA + i] = qpos[i]
+        info[I_ETA_DOT + i] = qvel[i]
+        e = qpos[i] - yd[i]
+        if i == 2:
+            e = hydro.wrap_angle(e)
+        obs[i] = e
+        obs[3 + i] = qvel[i] - yd1[i]
+        obs[6 + i] = info[I_NU + i]
+        obs[9 + i] = yd[i]
+        obs[12 + i] = yd1[i]
+        obs[15 + i] = yd2[i]
+        a = info[I_ACTION + i]
+        rew += cost[i] * e * e + cost[3] * a * a
+    info[I_REWARD] = -rew
+
+
+@njit(cache=True, nogil=True)
+def hull_step(stepaddr, mptr, dptr, nsub, qpos, qvel, act, ctrl, udata, xfrc, P, env, seed, k,
+              RP, h, action, scale, cost, obs, info, CP, zs) -> int:
+    """Control period k of one hull under the action a (body frame, [−1, 1]³).
+
+    τ_cmd = clip(a, −1, 1) ⊙ scale (N, N, N·m), then the plant as in ``sim.run``: saturation
+    by the motors when enabled, wind of t_k held, per-stage physics, gust update
+    (``env[0]``). Writes ``obs``/``info`` at t_{k+1}; returns a ``rows.STATUS_*`` (obs and
+    info are left at t_k for STATUS_BAD_CMD, STATUS_WARNING and STATUS_NONFINITE).
+
+    With ``obs`` of 21 entries the TSM observer (``CP``, state ``zs``) is advanced with
+    τ_cmd and its D̂ at t_{k+1} fills ``obs[18:21]``."""
+    for i in range(3):
+        a = action[i]
+        if not math.isfinite(a):
+            return STATUS_BAD_CMD
+        a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
+        info[I_ACTION + i] = a
+        info[I_TAU_CMD + i] = a * scale[i]
+    info[I_GUST] = env[0]
+    if plant_pre_step_io(P, env[0], qpos, qvel, act, ctrl, udata, xfrc,
+                         info[I_TAU_CMD:I_TAU_CMD + 3], info[I_ZERO:I_ZERO + 3],
+                         info[I_SIG:I_SIG + 18], info[0:0]) != 0:
+        return STATUS_BAD_CMD
+    use_obs = obs.shape[0] > N_OBS
+    if use_obs:
+        observer_advance(CP, zs, qpos, info[I_TAU_CMD:I_TAU_CMD + 3], h)
+    if call_step(stepaddr, mptr, dptr, nsub) != 0:
+        return STATUS_WARNING
+    st = post_step(k, P, env, seed, qpos, qvel)
+    if st != STATUS_NONFINITE:
+        observe(qpos, qvel, RP, (k + 1) * h, cost, obs, info)
+        if use_obs:
+            observer_output(CP, zs, qpos, qvel, info[I_DHAT:I_DHAT + 3])
+            obs[18:21] = info[I_DHAT:I_DHAT + 3]
+    return st
+
+
+@intrinsic
+def _f64_ptr(typingctx, addr):
+    """A float64 pointer from an address (int64), for ``numba.carray``."""
+    ptr_t = types.CPointer(types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(ptr_t))
+
+    return ptr_t(types.int64), codegen
+
+
+@njit(cache=True, nogil=True)
+def _hull_at(i, stepaddr, mptr, dptr, nsub, adr, sz, P, env, seeds, k, RP, h, actions, scale,
+             cost, obs, info, CP, zs) -> int:
+    """``hull_step`` of hull i, its MjData arrays (qpos, qvel, ctrl, userdata) seen through
+    their addresses ``adr[i]`` and sizes ``sz``: a numba typed List of the arrays costs
+    ~4 µs per list to unbox on every call from Python (16 µs for the four, measured here),
+    an (N, 4) address array nothing. MjData arrays never move (MuJoCo allocates them once)."""
+    qpos = carray(_f64_ptr(adr[i, 0]), (sz[0],))
+    qvel = carray(_f64_ptr(adr[i, 1]), (sz[1],))
+    ctrl = carray(_f64_ptr(adr[i, 2]), (sz[2],))
+    udata = carray(_f64_ptr(adr[i, 3]), (sz[3],))
+    act = carray(_f64_ptr(adr[i, 4]), (sz[4],))
+    xfrc = carray(_f64_ptr(adr[i, 5]), (sz[5] // 6, 6))
+    return hull_step(stepaddr, mptr[i], dptr[i], nsub, qpos, qvel, act, ctrl, udata, xfrc,
+                     P[i], env[i],
+                     seeds[i], k[i], RP[i], h[i], actions[i], scale[i], cost[i], obs[i],
+                     info[i], CP[i], zs[i])
+
+
+def _many_impl(stepaddr, mptr, dptr, nsub, adr, sz, P, env, seeds, k, RP, h, actions, scale,
+               cost, active, obs, info, status, CP, zs):
+    for j in prange(mptr.shape[0]):
+        i = np.int64(j)
+        if active[i]:
+            status[i] = _hull_at(i, stepaddr, mptr, dptr, nsub, adr, sz, P, env, seeds, k, RP,
+                                 h, actions, scale, cost, obs, info, CP, zs)
+
+
+def _serial_impl(stepaddr, mptr, dptr, nsub, adr, sz, P, env, seeds, k, RP, h, actions,
+                 scale, cost, active, obs, info, status, CP, zs):
+    for i in range(mptr.shape[0]):
+        if active[i]:
+            status[i] = _hull_at(i, stepaddr, mptr, dptr, nsub, adr, sz, P, env, seeds, k, RP,
+                                 h, actions, scale, cost, obs, info, CP, zs)
+
+
+#: N hulls, one control period each, in one compiled call (``prange``; threads set by
+#: ``numba.set_num_threads``). Rows equal ``hull_step`` of each hull alone.
+step_many = njit(cache=True, nogil=True, parallel=True)(_many_impl)
+#: the same on one thread without a parallel region: waking numba's thread pool costs
+#: 20–400 µs per call on this loaded 2-core machine, which is all of a small batch's step.
+#: (A separate Python function: numba keys its cache by function, see ``batch.py``.)
+step_serial = njit(cache=True, nogil=True)(_serial_impl)
