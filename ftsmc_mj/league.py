@@ -433,7 +433,7 @@ def main(ns) -> int:
         for j in {(j["scenario"], j["controller"]): j for j in jobs}.values():
             job_config(j)  # every combination valid before anything runs
         from .output import prepare_out
-        out = prepare_out(ns.out)
+        out = prepare_out(ns.out, replace=False)  # accumulates (resumable), like a sweep
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

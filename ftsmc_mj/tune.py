@@ -489,7 +489,7 @@ def main(ns) -> int:
     try:
         st = settings_from(ns)
         from .output import prepare_out
-        out = prepare_out(ns.out or Path(f"runs/tune-{st.controller}"))
+        out = prepare_out(ns.out or Path(f"runs/tune-{st.controller}"), replace=False)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
