@@ -328,6 +328,27 @@ class BatchRun:
 def run_batch(cfgs: Sequence[Config], nthread: int = 1, engine: str = "threads",
               controllers: Sequence[Any] | None = None,
               progress: Callable[[int, int], None] | None = None) -> list[sim.Result]:
-    """``BatchRun(cfgs, nthread, engine, controllers).run(progress)``: ``sim.run`` of each,
-    batched."""
-    return BatchRun(cfgs, nthread, engine, controllers).run(progress)
+    """``sim.run`` of each configuration, the compiled controllers batched
+    (``BatchRun(...).run(progress)``) and any Python controller run alone by ``sim.run``
+    after them (it has no compiled kernel to batch); the results in the order given."""
+    ctls = list(controllers) if controllers is not None else [None] * len(cfgs)
+    if len(ctls) != len(cfgs):
+        raise ConfigError("controllers", "needs one entry per configuration", len(ctls))
+    compiled = [i for i, (c, ctl) in enumerate(zip(cfgs, ctls)) if _is_compiled(c, ctl)]
+    out: list[sim.Result | None] = [None] * len(cfgs)
+    if compiled:
+        res = BatchRun([cfgs[i] for i in compiled], nthread, engine,
+                       [ctls[i] for i in compiled]).run(progress)
+        for i, r in zip(compiled, res):
+            out[i] = r
+    for i in range(len(cfgs)):
+        if out[i] is None:
+            out[i] = sim.run(cfgs[i], ctls[i])
+    return out  # type: ignore[return-value]
+
+
+def _is_compiled(cfg: Config, controller: Any) -> bool:
+    if controller is not None:
+        kern = getattr(type(controller), "kernel", None)
+        return kern is not None and registry._kernel_import(kern) is not None
+    return registry.get(cfg.controller).compiled

@@ -96,6 +96,10 @@ def _common(p: argparse.ArgumentParser, with_controller: bool = True) -> None:
                    help=f"scenario preset: {', '.join(cfgmod.SCENARIOS)} (default: paper-4.2)")
     if with_controller:
         p.add_argument("--controller", default=None, help=_controller_help())
+    p.add_argument("--gains-preset", default=None,
+                   help="named gains for the controller: tuned (ftsmc_mj/presets/tuned: the "
+                        "gains `tune` found on paper-4.2, the command in each file's header); "
+                        "also --set preset=NAME; --set gains.X still wins")
     p.add_argument("--config", type=Path, default=None,
                    help="a config.toml to start from (e.g. a previous run's; at most 1 MB)")
     p.add_argument("--duration", type=float, default=None,
@@ -137,9 +141,32 @@ def parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run one scenario with one controller", epilog=epilog,
                          formatter_class=fmt)
     _common(run)
-    cmp_ = sub.add_parser("compare", help="FTSMC and DOB-SMC on the same scenario",
-                          epilog=epilog, formatter_class=fmt)
+    cmp_ = sub.add_parser(
+        "compare", help="controllers side by side: one scenario (files and figures of each), "
+        "or with --scenarios/--seeds a league table with confidence intervals",
+        epilog=epilog, formatter_class=fmt)
     _common(cmp_, with_controller=False)
+    cmp_.add_argument("--controllers", default=None,
+                      help="controllers, comma-separated (default ftsmc,dobsmc; league: "
+                           "ftsmc,ftsmc-bl,dobsmc,pid,sta); name@tuned / name@default picks "
+                           "that entry's gains in a league")
+    cmp_.add_argument("--scenarios", default=None,
+                      help="league mode: scenarios, comma-separated, e.g. "
+                           "paper-4.1,paper-4.2,strong-wind,mismatch")
+    cmp_.add_argument("--seeds", default=None,
+                      help="league mode: gust seeds a:b or a list (default 0:20)")
+    cmp_.add_argument("--gains", default="tuned",
+                      help="league mode: tuned (the shipped presets) or default gains")
+    cmp_.add_argument("--reference", default="ftsmc",
+                      help="league mode: the controller the paired tests compare against")
+    cmp_.add_argument("--threads", type=int, default=0,
+                      help="league mode: threads per batch (0: all cores)")
+    cmp_.add_argument("--no-plots", action="store_true", help="league mode: no box plots")
+    from . import tune
+    tn = sub.add_parser("tune", help="tune a controller's gains with Optuna on the batched "
+                        "engine (same budget and objective for every controller)",
+                        formatter_class=fmt)
+    tune.add_arguments(tn)
     rep = sub.add_parser("reproduce", help="both paper cases, the comparison, every figure "
                          "and the reproduction table", formatter_class=fmt)
     rep.add_argument("--out", default="runs/paper", help="output folder (runs/paper)")
@@ -245,6 +272,12 @@ def resolve_config(ns: argparse.Namespace, controller: str | None = None) -> cfg
     else:
         cfg = cfgmod.scenario(ns.scenario or "paper-4.2")
     sets = cfgmod.parse_sets(ns.sets)
+    preset = getattr(ns, "gains_preset", None)
+    if "preset" in sets:
+        p = sets.pop("preset")
+        if preset is not None and p != preset:
+            raise ConfigError("--set preset", f"conflicts with --gains-preset {preset!r}", p)
+        preset = p
     ov: dict[str, Any] = {}
     for attr, key, flag in FLAG_FIELDS:
         v = controller if attr == "controller" and controller is not None \
@@ -257,8 +290,25 @@ def resolve_config(ns: argparse.Namespace, controller: str | None = None) -> cfg
         ov[key] = v
     ov.update(sets)
     cfg = cfgmod.apply_overrides(cfg, ov) if ov else cfg
+    if preset is not None:
+        cfg = with_gains_preset(cfg, preset, sets)
     check_choice("scenario", cfg.scenario, tuple(cfgmod.SCENARIOS))
     return cfg
+
+
+def with_gains_preset(cfg: cfgmod.Config, preset: str, sets: dict[str, Any]) -> cfgmod.Config:
+    """``cfg`` with the named gains preset of its controller, then ``sets``' gains again (an
+    explicit ``--set gains.X`` wins over the preset)."""
+    from . import presets
+    if not isinstance(preset, str):
+        raise ConfigError("--gains-preset", "must be a preset name", preset)
+    gains = presets.load(preset, cfg.controller)
+    if gains is None:
+        raise ConfigError("--gains-preset", f"no {preset!r} gains for {cfg.controller}; "
+                          f"available for: {', '.join(presets.available(preset))}", preset)
+    again = {k: v for k, v in sets.items() if k.split(".")[0] in ("gains", "ctl")}
+    return cfgmod.apply_overrides(cfg, {**{f"gains.{k}": v for k, v in gains.items()},
+                                        **again})
 
 
 def safe_name(text: str) -> str:
@@ -419,12 +469,22 @@ COMPARED = ("ftsmc", "dobsmc")
 
 
 def cmd_compare(ns) -> int:
+    """Two or more controllers on one scenario (their files, figures and a table), or with
+    ``--scenarios``/``--seeds`` the league (``league.main``)."""
     import shutil
 
     from . import output, sim
     from .metrics import compute
-    cfgs = {c: resolve_config(ns, controller=c) for c in COMPARED}
-    name = cfgs["ftsmc"].scenario
+    if ns.scenarios is not None or ns.seeds is not None:
+        return _league(ns)
+    names = COMPARED if ns.controllers is None else tuple(
+        c.strip() for c in ns.controllers.split(",") if c.strip())
+    if len(names) < 2 or len(set(names)) != len(names):
+        raise ConfigError("--controllers", "needs two or more different controllers",
+                          ns.controllers)
+    cfgs = {c: resolve_config(ns, controller=c) for c in names}
+    labels = {c: safe_name(c) for c in names}      # folder names (module:Class has a colon)
+    name = cfgs[names[0]].scenario
     out = output.prepare_out(ns.out if ns.out is not None else _default_out("compare", name))
     stage = output.new_stage(out)
     results: dict = {}
@@ -435,11 +495,12 @@ def cmd_compare(ns) -> int:
         stream = output.plan_storage(list(cfgs.values()), stage)
         log = output.capture_mujoco_warnings()
         n0 = len(log)
-        warm_up(cfgs["ftsmc"], ns.quiet)
+        warm_up(cfgs[names[0]], ns.quiet)
         del log[n0:]
         pre = output.preload_writers()
         for c, cfg in cfgs.items():
-            res = _simulate(cfg, ns.quiet, label=c, stream_dir=stage / c if stream else None)
+            res = _simulate(cfg, ns.quiet, label=c,
+                            stream_dir=stage / labels[c] if stream else None)
             results[c] = res
             if res.status == sim.STATUS_INTERRUPTED:
                 stopped = c
@@ -453,9 +514,9 @@ def cmd_compare(ns) -> int:
             nonlocal table
             from . import figures
             for c, res in results.items():
-                output.write_run(stage / c, res, rrd=not ns.no_rrd, figs=not ns.no_figures,
-                                 fmt=ns.figure_format, log=log[n0:])
-            if not ns.no_figures and len(results) == len(COMPARED) and \
+                output.write_run(stage / labels[c], res, rrd=not ns.no_rrd,
+                                 figs=not ns.no_figures, fmt=ns.figure_format, log=log[n0:])
+            if not ns.no_figures and len(results) == len(names) and \
                     all(len(r.t) > 1 for r in results.values()):
                 figures.case42_figures(results, stage / "figures", fmt=ns.figure_format)
             table = metrics_table({c: compute(r) for c, r in results.items()})
@@ -466,16 +527,35 @@ def cmd_compare(ns) -> int:
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     if stopped is not None:
-        return _finish(results[stopped], out / stopped, ns.quiet)
+        return _finish(results[stopped], out / labels[stopped], ns.quiet)
     if not ns.quiet:
         print(table)
-        print(f"wrote {out}: " + ", ".join(f"{c}/" for c in results)
+        print(f"wrote {out}: " + ", ".join(f"{labels[c]}/" for c in results)
               + (", figures/" if (out / "figures").is_dir() else "") + ", metrics.md")
     if late:
         print(f"error: interrupted while writing; the comparison's files are in {out}",
               file=sys.stderr)
         return 130
     return code
+
+
+def _league(ns) -> int:
+    """``compare --scenarios … --seeds …``: the league table (``league``)."""
+    from . import league
+    for flag in ("config", "duration", "control_period", "seed", "plant_model",
+                 "record_every", "wind", "gusts", "current", "saturation", "gains_preset"):
+        if getattr(ns, flag, None) is not None:
+            raise ConfigError(f"--{flag.replace('_', '-')}", "not used by a league (--scenarios/"
+                              "--seeds): give fields with --set KEY=VALUE")
+    if ns.scenario is not None:
+        raise ConfigError("--scenario", "a league takes --scenarios (a list)", ns.scenario)
+    lg = argparse.Namespace(
+        controllers=ns.controllers or "ftsmc,ftsmc-bl,dobsmc,pid,sta",
+        scenarios=ns.scenarios or "paper-4.1,paper-4.2,strong-wind,mismatch",
+        seeds=ns.seeds or "0:20", gains=ns.gains, reference=ns.reference, sets=ns.sets,
+        threads=ns.threads, out=Path(ns.out) if ns.out is not None else Path("runs/league"),
+        no_plots=ns.no_plots, quiet=ns.quiet)
+    return league.main(lg)
 
 
 def md_cell(text: str) -> str:
@@ -523,6 +603,9 @@ def main(argv: list[str] | None = None) -> int:
         if ns.cmd == "sweep":
             from . import sweep
             return sweep.main(ns)
+        if ns.cmd == "tune":
+            from . import tune
+            return tune.main(ns)
         return {"run": cmd_run, "compare": cmd_compare, "reproduce": cmd_reproduce}[ns.cmd](ns)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -229,8 +229,8 @@ SCENARIOS: dict[str, Callable[[], Config]] = {
     "calm": _calm,
     # fair-comparison scenarios (the league table)
     "strong-wind": _variant(_paper_42, "strong-wind", **{"wind.speed": 25.0}),
-    "mismatch": _variant(_paper_42, "mismatch", **{"model.mass_scale": 1.2,
-                                                    "model.damping_scale": 0.5}),
+    "mismatch": _variant(_paper_42, "mismatch", **{"model.mass_scale": 0.8,
+                                                    "model.damping_scale": 1.5}),
     # real actuators and sensors
     "paper-4.2-thrusters": _variant(_paper_42, "paper-4.2-thrusters",
                                     **{"actuators.kind": "thrusters"}),
@@ -247,7 +247,7 @@ SCENARIO_HELP = {
     "paper-4.2": "case 4.2: asymmetric saturation of eq. 38, wind with gusts and current (60 s)",
     "calm": "no wind, no current, no saturation (10 s)",
     "strong-wind": "paper-4.2 in a 25 m/s wind (60 s)",
-    "mismatch": "paper-4.2, the controller's M 20 % heavy and D half the plant's (60 s)",
+    "mismatch": "paper-4.2, the controller given M × 0.8 and D × 1.5 of the plant's (60 s)",
     "paper-4.2-thrusters": "paper-4.2 through the tanker's thrusters: lag, asymmetric thrust, "
                            "allocation (60 s)",
     "paper-4.2-sensors": "paper-4.2 with GNSS, gyrocompass and velocity sensors: noise and "

@@ -53,15 +53,6 @@ from .validation import ConfigError
 #   strong-wind: paper-4.2 with a 25 m/s mean wind (paper: 17.1 m/s), everything else equal;
 #   mismatch: paper-4.2 with the controller's model off: M × 0.8 (inertia under-estimated by
 #     20 %), D × 1.5 (damping over-estimated by 50 %); the plant keeps the paper's M and D.
-SCENARIOS_EXTRA: dict[str, tuple[str, dict[str, Any]]] = {
-    "strong-wind": ("paper-4.2", {"wind.speed": 25.0}),
-    "mismatch": ("paper-4.2", {"model.mass_scale": 0.8, "model.damping_scale": 1.5}),
-}
-SCENARIO_HELP_EXTRA = {
-    "strong-wind": "paper-4.2 with a 25 m/s mean wind (60 s)",
-    "mismatch": "paper-4.2 with the controller's M x 0.8 and D x 1.5 (60 s)",
-}
-
 METRICS = ("rms_pos", "max_pos", "rms_psi", "settling", "sat_frac", "tv_rate", "hf_share",
            "energy")
 UNITS = {"rms_pos": "m", "max_pos": "m", "rms_psi": "rad", "settling": "s", "sat_frac": "1",
@@ -70,18 +61,14 @@ AXES = ("n", "e", "psi")
 
 
 def scenario_names() -> tuple[str, ...]:
-    return tuple(cfgmod.SCENARIOS) + tuple(k for k in SCENARIOS_EXTRA
-                                           if k not in cfgmod.SCENARIOS)
+    return tuple(cfgmod.SCENARIOS)
 
 
 def scenario_config(name: str, overrides: dict[str, Any] | None = None) -> cfgmod.Config:
-    """A built-in scenario, or one of ``SCENARIOS_EXTRA`` (a base and its overrides)."""
-    if name in cfgmod.SCENARIOS:
-        return cfgmod.scenario(name, **(overrides or {}))
-    if name not in SCENARIOS_EXTRA:
+    """A named scenario (``config.SCENARIOS``, which holds strong-wind and mismatch too)."""
+    if name not in cfgmod.SCENARIOS:
         raise ConfigError("--scenarios", f"must be among {', '.join(scenario_names())}", name)
-    base, ov = SCENARIOS_EXTRA[name]
-    return cfgmod.scenario(base, scenario=name, **{**ov, **(overrides or {})})
+    return cfgmod.scenario(name, **(overrides or {}))
 
 
 # ------------------------------------------------------------------ metrics of one run
@@ -410,10 +397,12 @@ def main(ns) -> int:
             raise ConfigError("--gains", "must be tuned or default", ns.gains)
         for c in ctls:
             _, name, pre = parse_entry(c, ns.gains)
-            if name not in registry.names():
+            try:
+                registry.get(name)     # a registered name or package.module:Class
+            except ConfigError:
                 raise ConfigError("--controllers", f"each must be one of "
-                                  f"{', '.join(registry.names())} (optionally @tuned or "
-                                  "@default)", c)
+                                  f"{', '.join(registry.names())} or package.module:Class "
+                                  "(optionally @tuned or @default)", c) from None
             if pre not in ("tuned", "default"):
                 raise ConfigError("--controllers", "a preset after @ must be tuned or "
                                   "default", c)

@@ -115,7 +115,7 @@ def gains_overrides(params: dict[str, float]) -> dict[str, Any]:
 
 
 def base_config(scenario: str, controller: str, sets: dict[str, Any]) -> cfgmod.Config:
-    """The scenario (built-in or ``league.SCENARIOS_EXTRA``) with the controller and ``sets``."""
+    """The scenario (``config.SCENARIOS``) with the controller and ``sets``."""
     from .league import scenario_config
     return scenario_config(scenario, {"controller": controller, **sets, "record_every": 1})
 

@@ -311,3 +311,51 @@ def test_viewer_runs_a_user_controller_headless():
         assert PD in vw.panel.setup.controller.options
     finally:
         vw.stop()
+
+
+# ------------------------------------------------------------------ the CLI's front ends
+def _cli(*args, cwd=ROOT, timeout=600):
+    return subprocess.run([sys.executable, "-m", "ftsmc_mj", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_compare_a_user_controller_against_the_ftsmc(tmp_path):
+    out = tmp_path / "cmp"
+    p = _cli("compare", "--scenario", "paper-4.2", "--duration", "1",
+             "--controllers", f"{PD},ftsmc", "--no-rrd", "--quiet", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert (out / "tests.pd_controller_PD" / "results.npz").is_file()
+    assert (out / "ftsmc" / "results.npz").is_file()
+    table = (out / "metrics.md").read_text()
+    assert table.splitlines()[0] == f"| metric | {PD} | ftsmc |"
+
+
+def test_compare_league_mode_with_a_user_controller(tmp_path):
+    out = tmp_path / "lg"
+    p = _cli("compare", "--controllers", f"ftsmc@default,{PD}", "--scenarios", "calm",
+             "--seeds", "0:2", "--reference", "ftsmc@default", "--set", "duration=0.5",
+             "--no-plots", "--quiet", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    import pyarrow.parquet as pq
+    t = pq.read_table(out / "table.parquet").to_pydict()
+    assert len(t["seed"]) == 4 and "league.md" in {f.name for f in out.iterdir()}
+
+
+def test_gains_preset_from_the_cli(tmp_path):
+    from ftsmc_mj import cli, presets
+    tuned = presets.load("tuned", "dobsmc")
+    ns = cli.parser().parse_args(["run", "--controller", "dobsmc", "--gains-preset", "tuned"])
+    cfg = cli.resolve_config(ns)
+    assert cfg.gains.lam == tuple(tuned["lam"])
+    ns = cli.parser().parse_args(["run", "--controller", "dobsmc", "--set", "preset=tuned",
+                                  "--set", "gains.k=2.0"])
+    cfg = cli.resolve_config(ns)                        # an explicit gain wins
+    assert cfg.gains.lam == tuple(tuned["lam"]) and cfg.gains.k == (2.0, 2.0, 2.0)
+    p = _cli("run", "--controller", PD, "--gains-preset", "tuned", "--out", str(tmp_path / "x"))
+    assert p.returncode == 2 and "--gains-preset" in p.stderr and "pd" not in \
+        {x.name for x in tmp_path.iterdir()}
+
+
+def test_tune_is_a_cli_command():
+    p = _cli("tune", "--help", timeout=120)
+    assert p.returncode == 0 and "--trials" in p.stdout
