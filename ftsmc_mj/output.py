@@ -339,20 +339,20 @@ def write_run(folder: Path | str, result, *, rrd: bool = True, figs: bool = True
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     notes = []
-    save_npz(result, folder / "results.npz")
-    (folder / "metrics.json").write_text(dumps(metrics_doc(result, extra)))
-    save_toml(result.config, folder / "config.toml")
-    if log:
-        (folder / "log.txt").write_text("".join(f"{line.rstrip()}\n" for line in log))
     draw = figs and len(result.t) > 1
     if figs and not draw:
         notes.append(f"figures skipped: the run recorded {len(result.t)} row(s); a figure "
                      "needs at least 2")
-    # The figures are drawn by a forked child (made before any other thread exists) while
-    # this process encodes the recording: the two peaks (matplotlib's and rerun's buffers)
-    # then fall in different processes (a full lap: ~390 MB instead of ~450 MB in one).
+    # The figures are drawn by a forked child (made first, before any other thread exists
+    # and before this process's memory grows) while this process writes the rest; the two
+    # peaks (matplotlib's, then rerun's buffers) fall in different processes.
     child = _fork_figures(result, folder / "figures", fmt) if draw else None
     try:
+        save_npz(result, folder / "results.npz")
+        (folder / "metrics.json").write_text(dumps(metrics_doc(result, extra)))
+        save_toml(result.config, folder / "config.toml")
+        if log:
+            (folder / "log.txt").write_text("".join(f"{line.rstrip()}\n" for line in log))
         if rrd:
             write_rrd(result, folder / "run.rrd")
     finally:
