@@ -160,9 +160,9 @@ def trajectories(results: dict, outdir: Path | str, fname: str, title: str,
         ax2.plot(tt, dd, label=LABEL.get(name, name), **STYLE.get(name, {}))
     ax2.set_yscale("log")
     ax2.set_xlabel("time t (s)")
-    ax2.set_ylabel("distance from y_d (m)")
+    ax2.set_ylabel("distance\nfrom y_d (m)")
     ax2.grid(alpha=0.3, which="both")
-    fig.subplots_adjust(left=0.14, right=0.97, top=0.95, bottom=0.07, hspace=0.25)
+    fig.subplots_adjust(left=0.17, right=0.97, top=0.95, bottom=0.07, hspace=0.25)
     return _save(fig, Path(outdir) / fname, fmt)
 
 
