@@ -42,7 +42,9 @@ def _as_matrix(name: str, value) -> np.ndarray:
 
 @dataclass(frozen=True, kw_only=True)
 class VesselParams:
-    """The 3-DOF vessel of the paper (Section 4, Table 1, eq. 29–31).
+    """A 3-DOF vessel; the defaults are the paper's tanker (Section 4, Table 1, eq. 29–31).
+
+    Named presets (the tanker, Fossen's supply vessel): ``ftsmc_mj.vessels.preset``.
 
     Attributes:
         mass: rigid-body mass m (kg). Paper: 6.3e7.
@@ -56,6 +58,12 @@ class VesselParams:
             the same motion (the added-mass shaping removes it, see ``hydro.mass_shaping``);
             the default uses a radius of gyration of 0.25 L, a textbook value for tankers
             (Fossen 2011, §7.1), only so that MuJoCo's own numbers look physical.
+        name: a label (``vessels.PRESETS`` names the built-in vessels; the default is the
+            paper's tanker). Informative only: the numbers are the other fields.
+        windage_height_front, windage_height_lat: mean heights (m) of the projected
+            above-water areas, so that ``vessels.windage`` gives A_F = h_F B and A_L = h_L L
+            (scaling with the hull). Tanker: 8 m and 8 m (the wind-current note's A_F = 8 B,
+            A_L = 8 L for a loaded tanker).
     """
 
     mass: float = 6.3e7
@@ -64,8 +72,15 @@ class VesselParams:
     M: tuple[tuple[float, ...], ...] = PAPER_M
     D: tuple[tuple[float, ...], ...] = PAPER_D
     Iz_rb: float = field(default=6.3e7 * (0.25 * 185.0) ** 2)
+    name: str = "tanker"
+    windage_height_front: float = 8.0
+    windage_height_lat: float = 8.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not (1 <= len(self.name) <= 64):
+            raise ConfigError("vessel.name", "must be a string of 1 to 64 characters", self.name)
+        check_range("vessel.windage_height_front", self.windage_height_front, 1e-3, 100.0)
+        check_range("vessel.windage_height_lat", self.windage_height_lat, 1e-3, 100.0)
         check_positive("vessel.mass", self.mass)
         check_positive("vessel.length", self.length)
         check_positive("vessel.beam", self.beam)
@@ -131,8 +146,8 @@ class WindParams:
     gusts: bool = True
     gust_sigma: float = 1.71
     gust_time_constant: float = 10.0
-    area_front: float = 8.0 * 39.2
-    area_lat: float = 8.0 * 185.0
+    area_front: float = 0.0
+    area_lat: float = 0.0
     cdt: float = 0.70
     cdl_af_bow: float = 0.90
     cdl_af_stern: float = 0.55
@@ -147,8 +162,11 @@ class WindParams:
         check_range("wind.direction", self.direction, -4.0 * math.pi, 4.0 * math.pi)
         check_range("wind.gust_sigma", self.gust_sigma, 0.0, 50.0)
         check_range("wind.gust_time_constant", self.gust_time_constant, 1e-3, 1e6)
-        check_range("wind.area_front", self.area_front, 1e-6, 1e6)
-        check_range("wind.area_lat", self.area_lat, 1e-6, 1e6)
+        for name in ("area_front", "area_lat"):
+            v = check_range(f"wind.{name}", getattr(self, name), 0.0, 1e6)
+            if 0.0 < v < 1e-6:
+                raise ConfigError(f"wind.{name}", "must be 0 (auto: from the vessel) or in "
+                                  "[1e-6, 1e6]", v)
         check_range("wind.cdt", self.cdt, 1e-6, 10.0)
         check_range("wind.cdl_af_bow", self.cdl_af_bow, 0.0, 10.0)
         check_range("wind.cdl_af_stern", self.cdl_af_stern, 0.0, 10.0)
@@ -219,11 +237,105 @@ class PlantParams:
         model: ``design`` (eq. 32–33 exactly), ``paper`` (eq. 29) or ``physical``
             (Coriolis and relative-velocity current); see ``hydro``.
         timestep: MuJoCo step (s). The control period must be a whole multiple of it.
+        env_input: how the environment reaches MuJoCo. ``xfrc`` (default, the design card's):
+            the wind, held over the control period, and in the ``design``/``paper`` models the
+            current load D ν_c(ψ_k), written once per period into the hull's
+            ``xfrc_applied`` (world frame, at the CoM); the state-dependent hydrodynamics stay
+            per RK4 stage in the callback. ``callback``: everything in the callback, the
+            current re-evaluated at every stage (the behaviour before; ≤ 8e-7 m apart over
+            paper-4.2's 60 s, ``benchmarks/bench_env_xfrc.py``).
     """
 
     model: str = "paper"
     timestep: float = 0.001
+    env_input: str = "xfrc"
 
     def __post_init__(self) -> None:
         check_choice("plant.model", self.model, ("design", "paper", "physical"))
         check_range("plant.timestep", self.timestep, 1e-5, 0.1)
+        check_choice("plant.env_input", self.env_input, ("xfrc", "callback"))
+
+
+# ------------------------------------------------------------------ actuators (issue 15)
+#: Thruster layouts of ``actuators.LAYOUTS`` (names only here, so params stays import-light).
+THRUSTER_LAYOUTS = ("tanker", "supply")
+ACTUATOR_KINDS = ("generalized", "thrusters")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ActuatorParams:
+    """How the control reaches the hull.
+
+    Attributes:
+        kind: ``generalized`` (default, the paper's): three motors apply τ itself, clipped by
+            ``saturation`` (eq. 38). ``thrusters``: the thrusters of ``layout`` with their
+            own asymmetric limits and first-order lag, τ allocated by the pseudo-inverse
+            (``ftsmc_mj.actuators``); ``saturation`` is then not used.
+        layout: ``tanker`` (the paper's vessel) or ``supply`` (Fossen's offshore supply vessel,
+            PythonVehicleSimulator ``supply.py``).
+    """
+
+    kind: str = "generalized"
+    layout: str = "tanker"
+
+    def __post_init__(self) -> None:
+        check_choice("actuators.kind", self.kind, ACTUATOR_KINDS)
+        check_choice("actuators.layout", self.layout, THRUSTER_LAYOUTS)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorParams:
+    """What the controller measures instead of the true η, η̇ (``ftsmc_mj.sensors``).
+
+    Off by default (the controller sees the exact state, as in the paper). When on, each
+    channel is sampled every 1/rate s (held in between), with white noise of std ``*_sigma``
+    and a bias that random-walks with ``*_bias_walk`` per √s (0 = no bias).
+
+    Attributes:
+        enabled: measure at all.
+        position_sigma: GNSS north/east noise per axis (m). Default 3.7 m: the GPS SPS
+            Performance Standard (4th ed., 2008) global average ≤ 9 m horizontal (95 %),
+            σ = 9 / 2.448 per axis for a circular normal error.
+        position_bias_walk: GNSS bias random walk (m/√s). Default 0.
+        position_rate: GNSS output rate (Hz). Default 1 Hz (our choice; receivers give
+            1–10 Hz).
+        heading_sigma: gyrocompass noise (rad). Default 0.25°: IMO A.424(XI) §4.1.2, RMS of
+            readings about the settle point ≤ 0.25° sec(latitude) (at the equator).
+        heading_bias_walk: heading bias random walk (rad/√s). Default 0 (A.424's settle
+            point error, ≤ 0.75° sec(latitude), is a slow bias: model it here if wanted).
+        heading_rate: gyrocompass output rate (Hz). Default 10 Hz (a digital heading output
+            of at least 10 readings per second, ISO 16328 §6.11.2).
+        velocity_sigma: GNSS velocity (ṅ, ė) noise per axis (m/s). Default 0.05 m/s (our
+            assumption, a typical receiver's Doppler velocity figure; no standard states one).
+        velocity_rate: its rate (Hz). Default 1 Hz, with the position.
+        yaw_rate_sigma: rate-gyro noise on r (rad/s). Default 0.01°/s (our assumption).
+        yaw_rate_rate: its rate (Hz). Default 10 Hz, with the heading.
+        seed_offset: the sensors' noise streams are drawn from (seed, seed_offset, channel)
+            so that they never share numbers with the gusts; change it to redraw the noise
+            alone.
+    """
+
+    enabled: bool = False
+    position_sigma: float = 9.0 / 2.448
+    position_bias_walk: float = 0.0
+    position_rate: float = 1.0
+    heading_sigma: float = math.radians(0.25)
+    heading_bias_walk: float = 0.0
+    heading_rate: float = 10.0
+    velocity_sigma: float = 0.05
+    velocity_rate: float = 1.0
+    yaw_rate_sigma: float = math.radians(0.01)
+    yaw_rate_rate: float = 10.0
+    seed_offset: int = 1
+
+    def __post_init__(self) -> None:
+        check_bool("sensors.enabled", self.enabled)
+        for name, hi in (("position_sigma", 1e3), ("position_bias_walk", 1e2),
+                         ("heading_sigma", 1.0), ("heading_bias_walk", 1.0),
+                         ("velocity_sigma", 1e2), ("yaw_rate_sigma", 1.0)):
+            check_range(f"sensors.{name}", getattr(self, name), 0.0, hi)
+        for name in ("position_rate", "heading_rate", "velocity_rate", "yaw_rate_rate"):
+            check_range(f"sensors.{name}", getattr(self, name), 1e-3, 1e5)
+        from .validation import check_int  # here: the import block above is shared
+
+        check_int("sensors.seed_offset", self.seed_offset, 0, 2**32 - 1)
