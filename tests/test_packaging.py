@@ -10,12 +10,21 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 #: distribution name → import name, where they differ
 IMPORT_NAME = {"rerun-sdk": "rerun", "tomli-w": "tomli_w"}
-OPTIONAL = {"ray"}  # imported lazily behind --backend ray (the "ray" extra)
+#: declared but never imported by name: a backend another dependency loads
+BACKENDS = {"cmaes"}  # Optuna's CmaEsSampler (tune --sampler cmaes)
+#: imported only behind an optional extra: import name → extra
+OPTIONAL = {"ray": "ray", "gymnasium": "gym"}
+
+
+def _name(req: str) -> str:
+    for sep in "<>=!~[; ":
+        req = req.split(sep)[0]
+    return req.strip()
 
 
 def _imports() -> set[str]:
     names = set()
-    for f in (ROOT / "ftsmc_mj").glob("*.py"):
+    for f in (ROOT / "ftsmc_mj").rglob("*.py"):
         for node in ast.walk(ast.parse(f.read_text())):
             if isinstance(node, ast.Import):
                 names |= {a.name.split(".")[0] for a in node.names}
@@ -26,12 +35,12 @@ def _imports() -> set[str]:
 
 def test_runtime_dependencies_are_the_package_imports():
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    deps = {d.split(">")[0].split("<")[0].split("=")[0].strip()
-            for d in meta["dependencies"]}
-    declared = {IMPORT_NAME.get(d, d) for d in deps}
-    used = _imports() - OPTIONAL
-    assert declared == used, (declared - used, used - declared)
-    assert any(d.startswith("scipy") for d in meta["optional-dependencies"]["test"])
+    declared = {IMPORT_NAME.get(n, n) for n in map(_name, meta["dependencies"])}
+    used = _imports()
+    assert declared - BACKENDS == used - set(OPTIONAL), (declared - used, used - declared)
+    extras = meta["optional-dependencies"]
+    for mod, extra in OPTIONAL.items():
+        assert mod in {IMPORT_NAME.get(n, n) for n in map(_name, extras[extra])}, mod
 
 
 def test_py_typed_is_shipped():
