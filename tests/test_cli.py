@@ -138,7 +138,7 @@ def test_figures_have_labelled_axes(monkeypatch, tmp_path):
     (["--set", "gains.p=11"], "gains.p"),
     (["--set", "gains.p=4"], "gains.p"),
     (["--set", "nonsense.field=1"], "nonsense"),
-    (["--controller", "pid"], "controller"),
+    (["--controller", "no-such-controller"], "controller"),
     (["--duration", "-1"], "duration"),
 ])
 def test_bad_input_refused_and_nothing_written(argv, needle, tmp_path, capsys):
