@@ -23,6 +23,17 @@ BODY_LABELS = (("surge force X", "N"), ("sway force Y", "N"), ("yaw moment N", "
 ACC_LABELS = (("north", "m/s²"), ("east", "m/s²"), ("heading", "rad/s²"))
 VEL_LABELS = (("north", "m/s"), ("east", "m/s"), ("heading", "rad/s"))
 STYLE = {"ftsmc": dict(color="C0", lw=1.2), "dobsmc": dict(color="C3", lw=1.0, ls="--")}
+#: colours for the other controllers, in the order they come (none of STYLE's)
+OTHER_COLORS = ("C1", "C2", "C4", "C5", "C6", "C8", "C9", "C7")
+
+
+def style(name: str, names) -> dict:
+    """A controller's line style: ``STYLE``'s, else the next of ``OTHER_COLORS`` among the
+    names without one (so no two curves of a figure share a colour)."""
+    if name in STYLE:
+        return STYLE[name]
+    others = [n for n in dict.fromkeys(names) if n not in STYLE]
+    return dict(color=OTHER_COLORS[others.index(name) % len(OTHER_COLORS)], lw=1.0)
 LABEL = {"ftsmc": "FTSMC (this paper)", "dobsmc": "DOB-SMC (baseline for [48])"}
 MAX_POINTS = 1500  # per curve: enough for a 7-inch figure, and fast to draw
 DPI = 110  # 770 × 660 px for the 7 × 6 in figures: readable on screen, small on disk
@@ -74,7 +85,7 @@ def _three(title: str, series: dict, labels, ylab: str, tmax: float | None = Non
     for i, ax in enumerate(axes):
         for name, (t, y) in series.items():
             tt, yy = _thin(t, y[:, i], tmax)
-            ax.plot(tt, yy, label=LABEL.get(name, name), **STYLE.get(name, {}))
+            ax.plot(tt, yy, label=LABEL.get(name, name), **style(name, series))
         if limits is not None:
             lo, hi = limits
             ax.axhline(hi[i], color="k", lw=0.8, ls=":", label="limits")
@@ -138,14 +149,13 @@ def trajectories(results: dict, outdir: Path | str, fname: str, title: str,
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(6, 8), dpi=dpi,
                                   gridspec_kw={"height_ratios": [3, 1]})
     first = next(iter(results.values()))
-    ref = first.config.reference
-    a = np.linspace(0, 2 * np.pi, 400)
-    ax.plot(ref.center_e + ref.radius * np.cos(a), ref.center_n + ref.radius * np.sin(a),
-            color="0.6", lw=3, label="reference y_d")
+    from .reference import path_points
+    p = path_points(first.config.reference, 400, duration=first.config.duration)
+    ax.plot(p[:, 1], p[:, 0], color="0.6", lw=3, label="reference y_d")
     for name, res in results.items():
         stride = max(1, len(res.t) // MAX_POINTS)  # a path: plain stride (no envelope)
         n, e = res.eta[::stride, 0], res.eta[::stride, 1]
-        ax.plot(e, n, label=LABEL.get(name, name), **STYLE.get(name, {}))
+        ax.plot(e, n, label=LABEL.get(name, name), **style(name, results))
         ax.plot(res.eta[0, 1], res.eta[0, 0], "ko", ms=4)
     ax.set_xlabel("east e (m)")
     ax.set_ylabel("north n (m)")
@@ -157,7 +167,7 @@ def trajectories(results: dict, outdir: Path | str, fname: str, title: str,
         s1 = res.S1
         dist = np.hypot(s1[:, 0], s1[:, 1])
         tt, dd = _thin(res.t, np.maximum(dist, 1e-12))
-        ax2.plot(tt, dd, label=LABEL.get(name, name), **STYLE.get(name, {}))
+        ax2.plot(tt, dd, label=LABEL.get(name, name), **style(name, results))
     ax2.set_yscale("log")
     ax2.set_xlabel("time t (s)")
     ax2.set_ylabel("distance\nfrom y_d (m)")

@@ -175,6 +175,112 @@ def table(runs: dict) -> tuple[str, dict]:
     return "\n".join(lines) + "\n", num
 
 
+#: C4/C5 against tuned baselines: the league of paper-4.2 over these seeds (``league``)
+FAIR_ENTRIES = ("ftsmc@default", "dobsmc@default", "ftsmc", "ftsmc-bl", "dobsmc", "pid", "sta")
+FAIR_SEEDS = tuple(range(5))
+#: real actuators and sensors: the paper's FTSMC and its boundary-layer variant
+REAL_SCENARIOS = ("paper-4.2-thrusters", "paper-4.2-sensors", "paper-4.2-real", "supply-dp")
+REAL_ENTRIES = ("ftsmc@default", "ftsmc-bl@default", "dobsmc@default")
+REAL_SEEDS = (0, 1, 2)
+
+
+def _league_rows(quiet: bool) -> list[dict]:
+    """The league runs behind the tuned-baseline and real-actuator sections (batched)."""
+    from . import batch, league
+    jobs = (league.make_jobs(list(FAIR_ENTRIES), ["paper-4.2"], list(FAIR_SEEDS), "tuned", {})
+            + league.make_jobs(list(REAL_ENTRIES), list(REAL_SCENARIOS), list(REAL_SEEDS),
+                               "tuned", {}))
+    rows = []
+    for i in range(0, len(jobs), 32):
+        grp = jobs[i:i + 32]
+        res = batch.run_batch([league.job_config(j) for j in grp], nthread=0)
+        rows += [league._row(j, r) for j, r in zip(grp, res)]
+        if not quiet:
+            print(f"league runs {len(rows)}/{len(jobs)}", file=sys.stderr)
+    return rows
+
+
+def _ci(st: tuple) -> str:
+    mean, half = st[0], st[1]
+    return "—" if not math.isfinite(mean) else f"{mean:.3g} ± {half:.2g}"
+
+
+def fair_section(rows: list[dict]) -> str:
+    """C4 and C5 a second time: against baselines tuned with the same budget and objective."""
+    from . import league
+    ref = "ftsmc@default"
+    sm = league.summarise([r for r in rows if r["scenario"] == "paper-4.2"], reference=ref,
+                          order=list(FAIR_ENTRIES))["paper-4.2"]
+    n = len(FAIR_SEEDS)
+    lines = [
+        "\n## C4 and C5 again: against tuned baselines\n",
+        f"`paper-4.2`, seeds 0–{n - 1}; each cell the mean ± half-width of the 95 % Student-t "
+        "interval over the seeds. `@default` = the configured gains (the paper's eq. 37 for "
+        "the FTSMC; for the DOB-SMC the same-gains choice of the table above); the others "
+        "use the gains `tune` found for each with the same budget (384 runs of 60 s) and the "
+        "same objective (`ftsmc_mj/presets/tuned`, `docs/league.md`). Ratio = controller / "
+        "the paper's FTSMC, paired Wilcoxon p over the seeds (at n = 5 the smallest "
+        "possible p is 0.0625).\n",
+        "| controller | RMS position error, late (m) | max position error, late (m) | τ "
+        "full-scale swings per s, late | τ power share > 10 Hz | RMS error ratio (p) | τ "
+        "swings ratio |", "|---|---|---|---|---|---|---|"]
+    for c in sm["controllers"]:
+        st = sm["stats"][c]
+        if c == ref:
+            ratio, sw = "1", "1"
+        else:
+            t = sm["tests"][c]
+            ratio = f"{t['rms_pos'][0]:.3g} ({t['rms_pos'][1]:.2g})"
+            sw = f"{t['tv_rate'][0]:.3g}"
+        lines.append(f"| `{c}` | {_ci(st['rms_pos'])} | {_ci(st['max_pos'])} | "
+                     f"{_ci(st['tv_rate'])} | {_ci(st['hf_share'])} | {ratio} | {sw} |")
+    better = [c for c in sm["controllers"] if c != ref and sm["tests"][c]["rms_pos"][0] < 1.0]
+    worse = [c for c in sm["controllers"] if c != ref and c not in better]
+    smoother = [c for c in sm["controllers"] if c != ref and
+                sm["tests"][c]["tv_rate"][0] < 1.0]
+    lines += [
+        "",
+        f"* **C4 against tuned baselines:** the paper's FTSMC tracks better (lower late RMS "
+        f"error) than {', '.join(f'`{c}`' for c in worse) or 'none of them'}"
+        + (f", and worse than {', '.join(f'`{c}`' for c in better)}" if better else "")
+        + ". So C4 " + ("holds against every tuned baseline." if not better else
+                        "does not hold against every tuned baseline."),
+        f"* **C5 against tuned baselines:** a smoother τ (fewer full-scale swings per second "
+        f"late in the run) than the paper's FTSMC: {', '.join(f'`{c}`' for c in smoother)}. "
+        "The FTSMC's sgn(S) switching at the sampling rate is what a boundary layer removes "
+        "(`ftsmc-bl`).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def real_section(rows: list[dict]) -> str:
+    """Rows for the real-actuator and sensor scenarios: does the FTSMC still converge?"""
+    from . import league
+    lines = [
+        "\n## Real actuators and sensors\n",
+        f"Seeds {REAL_SEEDS[0]}–{REAL_SEEDS[-1]}, 60 s each, the configured gains. "
+        "`paper-4.2-thrusters`: the tanker's main propeller and two tunnel thrusters with "
+        "first-order lag and astern thrust below ahead (`ftsmc_mj/actuators.py`, "
+        "`docs/models.md`), τ allocated by the pseudo-inverse; `-sensors`: GNSS (3.7 m, 1 Hz), "
+        "gyrocompass (0.25°, 10 Hz) and velocity noise, held between samples; `-real`: both; "
+        "`supply-dp`: Fossen's supply vessel holding a point through its six thrusters. "
+        "Converged = late max position error below 1 m; sat. = share of steps with a "
+        "thruster (or axis) at its limit.\n",
+        "| scenario | controller | late RMS position error (m) | late max (m) | late RMS "
+        "heading error (rad) | sat. | converged |", "|---|---|---|---|---|---|---|"]
+    sm = league.summarise([r for r in rows if r["scenario"] in REAL_SCENARIOS],
+                          reference="ftsmc@default", order=list(REAL_ENTRIES))
+    for sc in REAL_SCENARIOS:
+        if sc not in sm:
+            continue
+        for c in sm[sc]["controllers"]:
+            st = sm[sc]["stats"][c]
+            conv = "yes" if st["max_pos"][0] < 1.0 else "no"
+            lines.append(f"| `{sc}` | `{c}` | {_ci(st['rms_pos'])} | {_ci(st['max_pos'])} | "
+                         f"{_ci(st['rms_psi'])} | {_ci(st['sat_frac'])} | {conv} |")
+    return "\n".join(lines) + "\n"
+
+
 HEADER = """# Reproduction of the paper's claims
 
 Generated by `python -m ftsmc_mj reproduce` (do not edit by hand): every number below comes
@@ -182,7 +288,9 @@ from the runs it made — case 4.1 (`paper-4.1`, 10 s, no saturation) with the F
 case 4.2 (`paper-4.2`, 60 s, eq. 38) with the FTSMC and the DOB-SMC baseline, each under the
 three plant models (`design` = the controller's own eq. 32–33, `paper` = eq. 29, `physical` =
 with Coriolis and relative-velocity current; see `docs/models.md`). Control period 1 ms,
-RK4, wind 17.1 m/s from π/3 with gusts (seed 0), current 0.771 m/s towards π/12.
+RK4, wind 17.1 m/s from π/3 with gusts (seed 0), current 0.771 m/s towards π/12. The last
+two sections come from league runs it makes too (`ftsmc_mj/league.py`): the claims against
+baselines tuned with the same budget, and the scenarios with thrusters and sensors.
 
 """
 
@@ -232,6 +340,8 @@ def reproduce(out: Path | str, docs: Path | None, quiet: bool = False) -> int:
     out = output.prepare_out(out)
     runs = _runs(quiet)
     md, _ = table(runs)
+    lrows = _league_rows(quiet)
+    md += fair_section(lrows) + real_section(lrows)
     with output.publishing(out) as stage:
         with output.held_signals():
             for (case, ctl, model), res in runs.items():
