@@ -184,12 +184,14 @@ REAL_ENTRIES = ("ftsmc@default", "ftsmc-bl@default", "dobsmc@default")
 REAL_SEEDS = (0, 1, 2)
 
 
-def _league_rows(quiet: bool) -> list[dict]:
-    """The league runs behind the tuned-baseline and real-actuator sections (batched)."""
+def _league_rows(quiet: bool, sets: dict | None = None) -> list[dict]:
+    """The league runs behind the tuned-baseline and real-actuator sections (batched);
+    ``sets`` fixes fields of every run (the tests shorten them)."""
     from . import batch, league
-    jobs = (league.make_jobs(list(FAIR_ENTRIES), ["paper-4.2"], list(FAIR_SEEDS), "tuned", {})
+    sets = sets or {}
+    jobs = (league.make_jobs(list(FAIR_ENTRIES), ["paper-4.2"], list(FAIR_SEEDS), "tuned", sets)
             + league.make_jobs(list(REAL_ENTRIES), list(REAL_SCENARIOS), list(REAL_SEEDS),
-                               "tuned", {}))
+                               "tuned", sets))
     rows = []
     for i in range(0, len(jobs), 32):
         grp = jobs[i:i + 32]
@@ -224,20 +226,22 @@ def fair_section(rows: list[dict]) -> str:
         "| controller | RMS position error, late (m) | max position error, late (m) | τ "
         "full-scale swings per s, late | τ power share > 10 Hz | RMS error ratio (p) | τ "
         "swings ratio |", "|---|---|---|---|---|---|---|"]
+    def ratio(c: str, m: str) -> float:
+        return sm["stats"][c][m][0] / sm["stats"][ref][m][0]
+
     for c in sm["controllers"]:
         st = sm["stats"][c]
         if c == ref:
-            ratio, sw = "1", "1"
+            rt, sw = "1", "1"
         else:
-            t = sm["tests"][c]
-            ratio = f"{t['rms_pos'][0]:.3g} ({t['rms_pos'][1]:.2g})"
-            sw = f"{t['tv_rate'][0]:.3g}"
+            rt = f"{ratio(c, 'rms_pos'):.3g} (p = {sm['tests'][c]['rms_pos'][0]:.2g})"
+            sw = f"{ratio(c, 'tv_rate'):.3g}"
         lines.append(f"| `{c}` | {_ci(st['rms_pos'])} | {_ci(st['max_pos'])} | "
-                     f"{_ci(st['tv_rate'])} | {_ci(st['hf_share'])} | {ratio} | {sw} |")
-    better = [c for c in sm["controllers"] if c != ref and sm["tests"][c]["rms_pos"][0] < 1.0]
-    worse = [c for c in sm["controllers"] if c != ref and c not in better]
-    smoother = [c for c in sm["controllers"] if c != ref and
-                sm["tests"][c]["tv_rate"][0] < 1.0]
+                     f"{_ci(st['tv_rate'])} | {_ci(st['hf_share'])} | {rt} | {sw} |")
+    others = [c for c in sm["controllers"] if c != ref]
+    better = [c for c in others if ratio(c, "rms_pos") < 1.0]
+    worse = [c for c in others if c not in better]
+    smoother = [c for c in others if ratio(c, "tv_rate") < 1.0]
     lines += [
         "",
         f"* **C4 against tuned baselines:** the paper's FTSMC tracks better (lower late RMS "

@@ -146,3 +146,23 @@ def test_shipped_presets_reproduce_their_objective():
         J = np.mean([tune.run_objective(r)["J"] for r in res[i:i + n]])
         i += n
         assert J == pytest.approx(best, rel=1e-5), c
+
+
+def test_reproduction_sections_state_ratios_and_verdicts_from_the_rows():
+    """reproduce's tuned-baseline section: the ratio column is mean(controller) / mean(the
+    paper's FTSMC) of the rows, and the C4 verdict follows from those ratios."""
+    from ftsmc_mj import reproduce
+    rows = []
+    for c, err, tv in (("ftsmc@default", 1.0, 10.0), ("dobsmc", 3.0, 1.0), ("sta", 0.5, 1.0),
+                       ("ftsmc-bl", 2.0, 0.1), ("ftsmc", 4.0, 5.0), ("pid", 8.0, 0.2),
+                       ("dobsmc@default", 9.0, 2.0)):
+        for seed in range(5):
+            r = {m: 1.0 for m in league.METRICS}
+            r.update(scenario="paper-4.2", controller=c, seed=seed, status=0,
+                     rms_pos=err * (1 + 0.01 * seed), tv_rate=tv * (1 + 0.01 * seed))
+            rows.append(r)
+    md = reproduce.fair_section(rows)
+    line = next(x for x in md.splitlines() if x.startswith("| `sta` |"))
+    assert "| 0.5 (p = 0.062) |" in line and line.endswith("| 0.1 |")
+    assert "worse than `sta`" in md and "does not hold against every tuned baseline" in md
+    assert "`ftsmc-bl`" in md.split("C5 against tuned baselines")[1]

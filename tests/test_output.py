@@ -371,6 +371,9 @@ def test_reproduce_keeps_each_runs_config_and_metrics(tmp_path, monkeypatch):
                 for case in ("4.1", "4.2") for m in reproduce.MODELS
                 for c in ("ftsmc", "dobsmc")}
     monkeypatch.setattr(reproduce, "_runs", short_runs)
+    real_rows = reproduce._league_rows
+    monkeypatch.setattr(reproduce, "_league_rows",
+                        lambda quiet: real_rows(quiet, {"duration": 1.0}))
     out = tmp_path / "paper"
     assert reproduce.reproduce(out, None, quiet=True) == 0
     dirs = sorted(p.name for p in (out / "runs").iterdir())
@@ -382,4 +385,7 @@ def test_reproduce_keeps_each_runs_config_and_metrics(tmp_path, monkeypatch):
     m = json.loads((d / "metrics.json").read_text())
     assert m["controller"] == "dobsmc" and m["steps"] == 300
     assert (out / "reproduction.md").exists() and (out / "figures").is_dir()
+    md = (out / "reproduction.md").read_text()
+    assert "## C4 and C5 again: against tuned baselines" in md
+    assert "| `supply-dp` | `ftsmc@default` |" in md
     _no_staging(tmp_path)
