@@ -26,6 +26,12 @@ limits ``control/tau_max`` and ``control/tau_min`` as constant series (N, N, N·
 (pose) with ``world/vessel/hull``, ``world/reference/path`` (static, from
 ``reference.path_points``), ``world/reference/pose``, and the travelled path as segments
 ``world/path/<j>``, each logged at the time of its last point, so the path grows with time.
+
+Real actuators and sensors (the extra rows, ``rows.XCHANNELS``, passed as ``xrows``): with
+thrusters, per thruster ``thrusters/<name>/thrust`` (its clipped command and its delivered
+thrust, N) and ``thrusters/<name>/limits`` (f_max and f_min as constant series, N), one view
+per thruster; with sensors, ``tracking/eta_meas`` (the measured η the controller was given,
+m, m, rad) in the tracking view next to η.
 """
 
 from __future__ import annotations
@@ -36,8 +42,9 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from . import reference, sim
+from . import actuators, reference, sim
 from .hydro import wrap_angle
+from .rows import N_XCOLS, XCOL
 
 AXES_NED = ("n", "e", "ψ")
 AXES_BODY = ("X", "Y", "N")
@@ -59,6 +66,8 @@ SERIES = {
 }
 #: entity path → body-frame channel shown as a fraction of its τ limit
 LIMIT_SERIES = {"limit/tau": "tau", "limit/tau_cmd": "tau_cmd", "limit/w_env": "w_env"}
+THRUST_COLORS = ([240, 150, 30], [30, 30, 30])      # command, delivered
+LIMIT_COLORS = ([200, 60, 60], [60, 60, 200])       # f_max, f_min
 MAX_PATH_POINTS = 5000
 PATH_SEGMENTS = 100
 MAX_RATE_HZ = 100.0
@@ -95,22 +104,36 @@ def hull_outline(length: float, beam: float) -> np.ndarray:
     return np.array([[x, y, 0.0] for x, y in pts])
 
 
-def blueprint(prefix: str = "") -> rrb.Blueprint:
-    """The 3D view beside tracking (η against y_d), surfaces, observer and the body-frame
-    forces as fractions of their limits; the time panel opens on ``sim_time``."""
+def thrusters_of(cfg) -> tuple[actuators.Thruster, ...]:
+    """The thrusters a configuration's plant has (``Plant.thrusters``): those of
+    ``actuators.layout`` with ``actuators.kind = "thrusters"``, else none."""
+    if cfg.actuators.kind == "thrusters":
+        return actuators.layout(cfg.actuators.layout)
+    return ()
+
+
+def blueprint(prefix: str = "", thrusters: tuple[str, ...] = ()) -> rrb.Blueprint:
+    """The 3D view beside tracking (η against y_d, and η measured with sensors), surfaces,
+    observer and the body-frame forces as fractions of their limits, and, given thruster
+    names, one view per thruster (command, thrust, limits); the time panel opens on
+    ``sim_time``."""
     p = f"/{prefix.strip('/')}" if prefix.strip("/") else ""
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(origin=f"{p}/world", name="vessel (NED)"),
-            rrb.Vertical(
-                rrb.TimeSeriesView(origin=f"{p}/tracking", name="tracking: η and η_d"),
-                rrb.TimeSeriesView(origin=f"{p}/surface", name="sliding surfaces S1, S2"),
-                rrb.TimeSeriesView(origin=f"{p}/observer", name="observer"),
-                rrb.TimeSeriesView(origin=f"{p}/limit",
-                                   name="τ, ν̂, w_env / τ limit (±1 = eq. 38)"),
-            ),
-            column_shares=[1, 1],
+    cols = [
+        rrb.Spatial3DView(origin=f"{p}/world", name="vessel (NED)"),
+        rrb.Vertical(
+            rrb.TimeSeriesView(origin=f"{p}/tracking", name="tracking: η, η_d (η measured)"),
+            rrb.TimeSeriesView(origin=f"{p}/surface", name="sliding surfaces S1, S2"),
+            rrb.TimeSeriesView(origin=f"{p}/observer", name="observer"),
+            rrb.TimeSeriesView(origin=f"{p}/limit",
+                               name="τ, ν̂, w_env / τ limit (±1 = eq. 38)"),
         ),
+    ]
+    if thrusters:
+        cols.append(rrb.Vertical(*(
+            rrb.TimeSeriesView(origin=f"{p}/thrusters/{n}",
+                               name=f"{n}: command, thrust, limits (N)") for n in thrusters)))
+    return rrb.Blueprint(
+        rrb.Horizontal(*cols, column_shares=[1] * len(cols)),
         rrb.TimePanel(timeline="sim_time"),
         collapse_panels=True,
     )
@@ -161,12 +184,19 @@ class RunWriter:
         bucket: rows per min/max bucket (1: every row). session_t0: with a wall clock start,
             rows also get a ``session_time`` (``add(..., wall=...)``).
         channels: the channels the rows hold (others are not logged).
+        thrusters: the plant's thrusters (default ``thrusters_of(cfg)``); with any, and the
+            extra rows given to ``add``, their command, thrust and limits are logged.
+
+    The extra rows (``rows.XCHANNELS`` layout, (N, ``rows.N_XCOLS``)) go with ``add``'s
+    ``xrows``, one per row; ``eta_meas`` is logged when ``cfg.sensors`` is on.
     """
 
     def __init__(self, rec: rr.RecordingStream, cfg, prefix: str = "", bucket: int = 1,
                  channels: tuple[str, ...] = sim.CHANNELS, controller: str = "",
-                 info: str = "") -> None:
+                 info: str = "", thrusters: tuple | None = None) -> None:
         self.rec, self.cfg, self.bucket = rec, cfg, max(1, int(bucket))
+        self.thrusters = tuple(thrusters_of(cfg) if thrusters is None else thrusters)
+        self.measured = bool(cfg.sensors.enabled)
         self.p = f"{prefix.strip('/')}/" if prefix.strip("/") else ""
         self.channels = set(channels)
         self.series = {path: (name, axes) for path, (name, axes) in SERIES.items()
@@ -194,6 +224,17 @@ class RunWriter:
                 rec.log(p + path, rr.SeriesLines(
                     names=[f"{path.split('/')[1]}[{a}]" for a in AXES_BODY], colors=COLORS,
                     widths=[0.5] * 3), static=True)
+        if self.measured:
+            rec.log(f"{p}tracking/eta_meas", rr.SeriesLines(
+                names=[f"eta_meas[{a}]" for a in AXES_NED], colors=COLORS,
+                widths=[0.75] * 3), static=True)
+        for th in self.thrusters:
+            rec.log(f"{p}thrusters/{th.name}/thrust", rr.SeriesLines(
+                names=[f"{th.name} command", f"{th.name} thrust"], colors=THRUST_COLORS),
+                static=True)
+            rec.log(f"{p}thrusters/{th.name}/limits", rr.SeriesLines(
+                names=[f"{th.name} f_max", f"{th.name} f_min"], colors=LIMIT_COLORS,
+                widths=[0.5] * 2), static=True)
         rec.log(f"{p}world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
         outline = hull_outline(cfg.vessel.length, cfg.vessel.beam)
         rec.log(f"{p}world/vessel/hull", rr.LineStrips3D([outline], colors=[[200, 60, 40]]),
@@ -205,9 +246,10 @@ class RunWriter:
                                 colors=[[90, 90, 200]]), static=True)
 
     def add(self, rows: np.ndarray, wall: np.ndarray | None = None,
-            path_segments: int = 1) -> None:
+            path_segments: int = 1, xrows: np.ndarray | None = None) -> None:
         """Log a block of rows (time-ordered), decimated by ``bucket``; the travelled path of
-        the block goes out as ``path_segments`` growing segments."""
+        the block goes out as ``path_segments`` growing segments; ``xrows`` the block's extra
+        rows (measurements, thrusters), one per row."""
         if len(rows) == 0:
             return
         rec, p, cfg = self.rec, self.p, self.cfg
@@ -240,9 +282,26 @@ class RunWriter:
                                                                   sat.tau_min)):
                 rec.send_columns(p + path, indexes=idx,
                                  columns=rr.Scalars.columns(scalars=np.tile(lim, (n, 1))))
+        if xrows is not None and len(xrows):
+            self._log_extra(np.asarray(xrows, float), send, idx, len(t))
         if "eta" in self.channels:
             self._log_poses(rows, idx, path_segments)
         self.rows_written += len(t)
+
+    def _log_extra(self, xrows: np.ndarray, send, idx: list, n: int) -> None:
+        """Measured η, and per thruster [command, thrust] and [f_max, f_min] (constant)."""
+        if xrows.ndim != 2 or xrows.shape[1] != N_XCOLS:
+            raise ValueError(f"xrows must have shape (rows, {N_XCOLS}), got {xrows.shape}")
+        if self.measured:
+            c, _ = XCOL["eta_meas"]
+            send("tracking/eta_meas", xrows[:, c:c + 3])
+        cc, _ = XCOL["thrust_cmd"]
+        cf, _ = XCOL["thrust"]
+        for i, th in enumerate(self.thrusters):
+            send(f"thrusters/{th.name}/thrust", xrows[:, [cc + i, cf + i]])
+            self.rec.send_columns(
+                f"{self.p}thrusters/{th.name}/limits", indexes=idx,
+                columns=rr.Scalars.columns(scalars=np.tile([th.f_max, th.f_min], (n, 1))))
 
     def _log_poses(self, rows: np.ndarray, idx: list, path_segments: int) -> None:
         rec, p = self.rec, self.p
@@ -297,7 +356,9 @@ def log_result(rec: rr.RecordingStream, result, max_rate: float = MAX_RATE_HZ) -
             + f" of {len(result.t)} (control period {cfg.control_period:g} s, record stride "
               f"{cfg.record_stride}); results.npz holds every recorded row.")
     w = RunWriter(rec, cfg, bucket=bucket, controller=result.controller, info=info)
-    w.add(np.asarray(result.data), path_segments=PATH_SEGMENTS)
+    xdata = getattr(result, "xdata", None)
+    w.add(np.asarray(result.data), path_segments=PATH_SEGMENTS,
+          xrows=None if xdata is None else np.asarray(xdata))
 
 
 def write_rrd(result, path: Path | str, app_id: str = "ftsmc_mj",
@@ -305,6 +366,7 @@ def write_rrd(result, path: Path | str, app_id: str = "ftsmc_mj",
     """Write ``result`` to an ``.rrd`` file (no viewer). Reproducible: no wall-clock timeline."""
     rid = recording_id or f"{result.config.scenario}-{result.controller}-seed{result.config.seed}"
     with rr.RecordingStream(app_id, recording_id=rid, send_properties=False) as rec:
-        rec.save(str(path), default_blueprint=blueprint())
+        names = tuple(th.name for th in thrusters_of(result.config))
+        rec.save(str(path), default_blueprint=blueprint(thrusters=names))
         rec.set_log_time_enabled(False)
         log_result(rec, result)

@@ -126,6 +126,13 @@ def test_blueprint_opens_on_sim_time_with_a_tracking_view(tmp_path):
     assert "'TimePanelBlueprint:timeline': [['sim_time']]" in blob
     assert "'/run2/tracking'" in blob and "'/run2/limit'" in blob
     assert "/control'" not in blob          # no view mixes N with N·m
+    assert "/run2/thrusters" not in blob
+    p2 = tmp_path / "bp2.rbl"
+    recording.blueprint("run2", thrusters=("bow1", "main_port")).save("ftsmc_mj", p2)
+    rd = RrdReader(str(p2))
+    blob = "\n".join(str(ch.to_record_batch().to_pylist()) for ch in
+                     rd.stream(store=rd.blueprints()[0]))
+    assert "/run2/thrusters/bow1" in blob and "/run2/thrusters/main_port" in blob
 
 
 def test_writer_takes_rows_with_only_some_channels(tmp_path):
@@ -153,3 +160,41 @@ def test_writer_takes_rows_with_only_some_channels(tmp_path):
     t, v = scalars(got["run0/surface/S1"])
     assert len(t) == 20 and np.array_equal(v[1::2], rows[:, 25:28].reshape(10, 4, 3).max(1))
     assert sum(k.startswith("run0/world/path/") for k in got) == 2
+
+
+def test_thrusters_and_measured_eta_are_recorded(run_cached, tmp_path):
+    """paper-4.2-real (tanker thrusters and sensors), 3 s: every row logged, so per thruster
+    the [command, thrust] series read back equal ``result.thrust_cmd`` / ``result.thrust`` at
+    the logged times, the limits are the layout's (f_max, f_min) at every time, and
+    ``tracking/eta_meas`` equals ``result.eta_meas`` (and differs from the true η)."""
+    from ftsmc_mj import actuators
+
+    r = run_cached("paper-4.2-real", duration=3.0)
+    layout = actuators.layout(r.config.actuators.layout)
+    assert recording.thrusters_of(r.config) == layout and len(layout) == 3
+    path = tmp_path / "thr.rrd"
+    recording.write_rrd(r, path)
+    got = read(path)
+    for i, th in enumerate(layout):
+        t, v = scalars(got[f"thrusters/{th.name}/thrust"])
+        assert np.allclose(t, r.t, atol=1e-9)
+        assert np.array_equal(v[:, 0], r.thrust_cmd[:, i])
+        assert np.array_equal(v[:, 1], r.thrust[:, i])
+        assert np.any(v[:, 1] != 0.0)
+        tl, lim = scalars(got[f"thrusters/{th.name}/limits"])
+        assert np.allclose(tl, r.t, atol=1e-9)
+        assert np.all(lim == [th.f_max, th.f_min]) and th.f_min < 0 < th.f_max
+        assert np.all((v >= th.f_min) & (v <= th.f_max))     # both inside the limits
+    assert not any(k.startswith(f"thrusters/{n}") for n in ("bow1", "main_stbd") for k in got)
+    t, m = scalars(got["tracking/eta_meas"])
+    assert np.allclose(t, r.t) and np.array_equal(m, r.eta_meas)
+    assert np.max(np.abs(m[:, :2] - r.eta[:, :2])) > 0.1     # noise of a 3.7 m GNSS
+
+
+def test_no_thruster_entities_without_thrusters(run_cached, tmp_path):
+    r = run_cached("paper-4.2", duration=3.0)
+    assert r.xdata is None and recording.thrusters_of(r.config) == ()
+    path = tmp_path / "plain.rrd"
+    recording.write_rrd(r, path)
+    got = read(path)
+    assert not any(k.startswith("thrusters/") or k == "tracking/eta_meas" for k in got)
