@@ -130,9 +130,11 @@ def test_blueprint_opens_on_sim_time_with_a_tracking_view(tmp_path):
     p2 = tmp_path / "bp2.rbl"
     recording.blueprint("run2", thrusters=("bow1", "main_port")).save("ftsmc_mj", p2)
     rd = RrdReader(str(p2))
-    blob = "\n".join(str({n: (rb := ch.to_record_batch()).column(n).to_pylist()
-                          for n in rb.schema.names if ":" in n})
-                     for ch in rd.stream(store=rd.blueprints()[0]))
+    text = []
+    for ch in rd.stream(store=rd.blueprints()[0]):
+        rb = ch.to_record_batch()
+        text.append(str({n: rb.column(n).to_pylist() for n in rb.schema.names if ":" in n}))
+    blob = "\n".join(text)
     assert "/run2/thrusters/bow1" in blob and "/run2/thrusters/main_port" in blob
 
 
