@@ -212,6 +212,44 @@ def test_rrd_recording_one_writer_per_run(tmp_path):
     assert any(e.startswith("/run0/world/path/") for e in ents)
 
 
+def test_real_actuators_and_sensors_drawn_and_recorded(tmp_path):
+    """paper-4.2-real through the app: the scene's thrust arrows are the session's
+    thrusts at their (x, y), the measured-pose marker stands at η_meas, the viewer's rrd has
+    the per-thruster series and η measured; switching to paper-4.2 removes the thrusters and
+    hides the marker."""
+    from tests.test_recording import read, scalars
+
+    path = tmp_path / "real.rrd"
+    vw = viewer.Viewer(config.scenario("paper-4.2-real"), port=0, speed=20.0, rrd=path,
+                       wait=False)
+    vw.start(background=False)
+    try:
+        for _ in range(10):
+            vw.step_frame()
+        vw.pause()
+        settle(vw)
+        S, snap = vw.scene, vw.session.snapshot()
+        th = vw.session.thrusters
+        assert len(th) == 3 and S.thrusters == th
+        assert np.allclose(S.thrust.points, scene.thruster_arrows(th, snap.thrust), atol=1e-4)
+        assert np.allclose(S.thrust_marks.points[:, :2], [[t.x, t.y] for t in th], atol=1e-3)
+        assert S.measured.visible
+        assert np.allclose(S.measured.position, [snap.eta_meas[0], snap.eta_meas[1], 0.0])
+        assert "| bow_tunnel |" in vw.panel.readouts.content
+        vw._cmd_switch(lambda: vw.session.set_scenario("paper-4.2"))
+        vw.step_frame(sim_seconds=0.2)
+        assert S.thrust is None and S.thrusters == () and not S.measured.visible
+    finally:
+        vw.stop()
+    got = read(path)
+    t, v = scalars(got["run0/thrusters/main/thrust"])
+    assert len(t) > 4 and np.all(np.isfinite(v))
+    _, lim = scalars(got["run0/thrusters/main/limits"])
+    assert np.all(lim == [th[0].f_max, th[0].f_min])
+    assert "run0/tracking/eta_meas" in got and "run1/tracking/eta_meas" not in got
+    assert not any(k.startswith("run1/thrusters") for k in got)
+
+
 def test_bad_port_busy_port_and_bad_host_fail_fast_with_exit_2(capsys):
     t0 = time.monotonic()
     assert viewer.main(["--port", "70000"]) == 2

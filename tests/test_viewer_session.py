@@ -226,3 +226,58 @@ def test_control_period_tiers():
         0.001, 0.001, 0.005, 0.005, 0.01, 0.01]
     with pytest.raises(ConfigError):
         Session(speed=1e4)
+
+
+def test_thruster_arrows_stand_at_the_thrusters_and_follow_the_logged_thrust():
+    """supply-dp (6 thrusters), 1.5 s in: the snapshot's thrust is the simulation's logged
+    row; each arrow starts at its thruster's (x, y) on the hull and runs along ±(cos α, sin α)
+    (the sign of f) for 20 m × log10(1 + |f| / 10 kN); the samples carry the thrusts; a
+    thruster at 99 % of its limit (either sign) turns yellow."""
+    from ftsmc_mj import actuators
+
+    s = Session(config.scenario("supply-dp"), clock=FakeClock())
+    th = s.thrusters
+    assert th == s.sim.plant.thrusters == actuators.layout("supply") and len(th) == 6
+    s.step(s.sample_every * round(1.5 / s.h / s.sample_every))   # ends on a sample
+    snap = s.snapshot()
+    f = snap.thrust[:6]
+    assert np.array_equal(snap.thrust, s.sim.row("thrust"), equal_nan=True)
+    assert np.array_equal(snap.thrust_cmd, s.sim.row("thrust_cmd"), equal_nan=True)
+    assert np.all(np.isnan(snap.thrust[6:])) and np.all(np.abs(f) > 0)
+    a = scene.thruster_arrows(th, snap.thrust)
+    assert a.shape == (6, 2, 3)
+    assert np.array_equal(a[:, 0, :2], [[t.x, t.y] for t in th])
+    assert np.all(a[:, :, 2] == scene.THRUST_Z)
+    d = a[:, 1, :2] - a[:, 0, :2]
+    length = np.hypot(d[:, 0], d[:, 1])
+    assert np.allclose(length, 20.0 * np.log10(1.0 + np.abs(f) / 1e4), rtol=1e-12)
+    axis = np.array([[math.cos(t.alpha), math.sin(t.alpha)] for t in th])
+    assert np.allclose(np.einsum("ij,ij->i", d, axis), np.sign(f) * length)
+    # the last sample row holds the same thrusts at XOFF + XCOL["thrust"]
+    from ftsmc_mj.rows import XCOL
+    row = s.samples_array()[-1]
+    c, _ = XCOL["thrust"]
+    assert row[0] == pytest.approx(s.t) and np.array_equal(row[session.XOFF + c:][:6], f)
+    # colours: inside the limits orange; at ≥ 99 % of f_max or of f_min yellow
+    test = np.array([0.5 * th[0].f_max, 0.995 * th[1].f_max, 0.995 * th[2].f_min,
+                     th[4].f_min, 0.9 * th[5].f_min, np.nan])
+    cols = scene.thruster_colors(th, test)
+    assert [tuple(c) for c in cols] == [scene.THRUST, scene.THRUST_LIMIT, scene.THRUST_LIMIT,
+                                       scene.THRUST_LIMIT, scene.THRUST, scene.THRUST]
+    text = panel.readout_markdown(snap, s.cfg, th)
+    assert "| bow1 |" in text and "| main_port |" in text
+
+
+def test_measured_pose_with_sensors_and_none_without():
+    s = Session(config.scenario("paper-4.2-sensors"), clock=FakeClock())
+    assert s.thrusters == ()
+    s.step(300)
+    snap = s.snapshot()
+    assert np.array_equal(snap.eta_meas, s.sim.row("eta_meas"))
+    assert 0 < np.hypot(*(snap.eta_meas[:2] - snap.eta[:2])) < 30.0   # GNSS σ = 3.7 m
+    assert "η measured" in panel.readout_markdown(snap, s.cfg)
+    plain = Session(config.scenario("paper-4.2"), clock=FakeClock())
+    plain.step(3)
+    p = plain.snapshot()
+    assert np.all(np.isnan(p.eta_meas)) and np.all(np.isnan(p.thrust))
+    assert np.all(np.isnan(plain.samples_array()[:, session.XOFF:]))

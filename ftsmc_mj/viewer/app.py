@@ -51,6 +51,7 @@ from .session import (
     SPEED_MAX,
     SPEED_MIN,
     SPEED_PRESETS,
+    XOFF,
     Session,
     check_speed,
     fmt_value,
@@ -132,7 +133,7 @@ class Recorder:
         self._last_wall = 0.0
         self.rows_written = 0
 
-    def begin_run(self, index: int, cfg: Config) -> None:
+    def begin_run(self, index: int, cfg: Config, thrusters: tuple = ()) -> None:
         import tomli_w
 
         self.flush_rows_written()
@@ -142,9 +143,10 @@ class Recorder:
                 "speed); rows: the viewer's chart samples, min and max of each "
                 f"{RRD_BUCKET}\n\n```toml\n{tomli_w.dumps(config.to_dict(cfg))}\n```")
         self._writer = recording.RunWriter(self._rec, cfg, prefix=prefix, bucket=RRD_BUCKET,
-                                           channels=SAMPLED, info=info)
-        self._rec.send_blueprint(recording.blueprint(prefix), make_active=True,
-                                 make_default=True)
+                                           channels=SAMPLED, info=info, thrusters=thrusters)
+        names = tuple(th.name for th in thrusters)
+        self._rec.send_blueprint(recording.blueprint(prefix, thrusters=names),
+                                 make_active=True, make_default=True)
 
     def set_config(self, cfg: Config) -> None:
         """A live change (environment, h) within the run: limits and steps follow it."""
@@ -152,12 +154,15 @@ class Recorder:
             self._writer.cfg = cfg
 
     def add(self, rows: np.ndarray, wall: float) -> None:
+        """Log the session's sample rows (``session.ROW_COLS`` wide: ``sim.COL`` layout, then
+        the extra channels at ``session.XOFF``)."""
         if self._writer is None or len(rows) == 0:
             return
         w = wall - self._t0
         walls = np.linspace(min(self._last_wall, w), w, len(rows))
         self._last_wall = w
-        self._writer.add(rows, wall=walls)
+        extra = rows[:, XOFF:] if rows.shape[1] > XOFF else None
+        self._writer.add(rows[:, :XOFF], wall=walls, xrows=extra)
 
     def flush_rows_written(self) -> None:
         if self._writer is not None:
@@ -355,7 +360,7 @@ class Viewer:
             self._rec = Recorder(self._rrd_path, self._t_start)
             self.session.fresh = []
         s = self.session
-        self._scene = sc.build_scene(self._server, s.cfg)
+        self._scene = sc.build_scene(self._server, s.cfg, s.thrusters)
         self._panel = pn.build_panel(self._server, s)
         self._wire()
         self._rebuild_gains()
@@ -545,7 +550,7 @@ class Viewer:
         s = self.session
         if s.run_index != self._rec_run:
             self._rec_run = s.run_index
-            self._rec.begin_run(s.run_index, s.cfg)
+            self._rec.begin_run(s.run_index, s.cfg, s.thrusters)
         now = time.perf_counter()
         if force or now - self._rec_last >= RRD_FLUSH:
             self._rec_last = now
@@ -572,6 +577,7 @@ class Viewer:
                 self._run_shown = s.run_index
                 sc.set_reference(S, s.cfg)
                 sc.set_vessel(self._server, S, s.cfg)
+                sc.set_thrusters(self._server, S, s.thrusters)
             if fast:
                 self._shown = s.version
                 pos = sc.update_scene(S, snap, s.cfg, slow=slow)
@@ -591,7 +597,7 @@ class Viewer:
                     self._shown_slow = s.version
                     if force or self._ticks % CHART_EVERY == 0 or not s.playing:
                         self._update_charts()
-                    self._set_md(P.readouts, pn.readout_markdown(snap, s.cfg))
+                    self._set_md(P.readouts, pn.readout_markdown(snap, s.cfg, s.thrusters))
                     self._set_md(P.gains.note, pn.gains_markdown(s))
                     help_ = config.SCENARIO_HELP.get(s.cfg.scenario, "")
                     self._set_md(P.setup.scenario_help, f"_{help_}_" if help_ else "")

@@ -202,16 +202,44 @@ def _num(x: float, fmt: str) -> str:
     return format(x, fmt) if math.isfinite(x) else "n/a"
 
 
-def readout_markdown(snap: Snapshot, cfg: Config) -> str:
-    """The State tab's table: S1, D̃, τ applied, ν̂ commanded, saturation flags at t."""
+def thruster_markdown(snap: Snapshot, thrusters: tuple) -> str:
+    """Per thruster: its clipped command and delivered thrust (kN) and the thrust as a
+    percentage of the limit of its sign (f_max ahead, f_min astern; **bold** at its limit)."""
+    from .scene import thruster_at_limit
+
+    if not thrusters:
+        return ""
+    at = thruster_at_limit(thrusters, snap.thrust)
+    lines = ["| thruster | command kN | thrust kN | of limit |", "|---|---:|---:|---:|"]
+    for i, th in enumerate(thrusters):
+        c, f = float(snap.thrust_cmd[i]), float(snap.thrust[i])
+        lim = th.f_max if f >= 0 else -th.f_min
+        pct = _num(100.0 * abs(f) / lim if math.isfinite(f) else math.nan, ".0f")
+        pct = f"**{pct} %**" if at[i] else f"{pct} %"
+        lines.append(f"| {th.name} | {_num(c / 1e3, '.4g')} | {_num(f / 1e3, '.4g')} | {pct} |")
+    return "\n".join(lines)
+
+
+def readout_markdown(snap: Snapshot, cfg: Config, thrusters: tuple = ()) -> str:
+    """The State tab's table: S1, D̃, τ applied, ν̂ commanded, saturation flags at t; with
+    thrusters their table (``thruster_markdown``), with sensors the measured η."""
     if not snap.has_row:
         return (f"t = {snap.t:.3f} s: no control step yet (η = η(0) = "
                 f"{fmt_value(tuple(float(x) for x in snap.eta))})")
     flags = sat_flags(snap.tau, snap.tau_cmd, cfg)
     on = cfg.saturation.enabled
-    flag_txt = [("**" + f + "**") if f else ("—" if on else "off") for f in flags]
+    none = "thrusters" if cfg.actuators.kind == "thrusters" else ("—" if on else "off")
+    flag_txt = [("**" + f + "**") if f else none for f in flags]
     s1, dt = snap.S1, snap.D_hat - snap.D_true
     tau, cmd = snap.tau / [1e6, 1e6, 1e9], snap.tau_cmd / [1e6, 1e6, 1e9]
+    extra = []
+    if cfg.sensors.enabled:
+        m, e = snap.eta_meas, snap.eta
+        extra += ["", f"η measured: n {_num(m[0], '.2f')} m, e {_num(m[1], '.2f')} m, "
+                  f"ψ {_num(math.degrees(m[2]), '.2f')}° (error {_num(m[0] - e[0], '+.2f')}, "
+                  f"{_num(m[1] - e[1], '+.2f')} m, {_num(math.degrees(m[2] - e[2]), '+.2f')}°)"]
+    if thrusters:
+        extra += ["", thruster_markdown(snap, thrusters)]
     return "\n".join([
         f"at t = {snap.t:.3f} s", "",
         "| | n / X | e / Y | ψ / N |",
@@ -223,7 +251,7 @@ def readout_markdown(snap: Snapshot, cfg: Config) -> str:
         f"| sat. | {flag_txt[0]} | {flag_txt[1]} | {flag_txt[2]} |",
         "",
         "S1: m, m, rad; D̃: m/s², rad/s²; τ applied, ν̂ commanded: MN, MN, GN·m",
-    ])
+    ] + extra)
 
 
 def status_markdown(s: Session, n_clients: int) -> str:

@@ -9,6 +9,13 @@ logarithmic, ``20 m × log10(1 + |F| / 10 kN)``, because the forces span 1e4–1
 The wind arrow points where the air goes (the config's direction is where it comes *from*),
 4 m per m/s; the current arrow where the water goes, 60 m per m/s.
 
+Thrusters (``actuators.kind = "thrusters"``): each thruster is a marker at its (x, y) on the
+hull (body frame, from the CoM) and an arrow from there along its axis α, pointing the way
+its delivered thrust f pushes the hull (along α for f > 0, against it astern), with the same
+logarithmic length as τ; orange inside its limits, yellow when f is within ``AT_LIMIT`` of the
+limit of its sign (f_max ahead, f_min astern). With sensors, a white cross and heading tick
+mark the measured pose η_meas the controller was given.
+
 Colours (``LEGEND``, shown in the panel): τ red, w_env magenta, wind black, current cyan;
 the trail is coloured by log10 of the tracking error |S1[n, e]| on matplotlib's
 ``autumn_r`` over ``TRAIL_LOG_RANGE`` (yellow 1e-4 m or less … red 100 m or more); the ghost hull at
@@ -33,12 +40,18 @@ from .session import Snapshot, sat_flags
 RED, DARK_RED = (220, 40, 40), (110, 0, 0)
 MAGENTA, BLACK, CYAN = (200, 60, 220), (15, 15, 15), (40, 210, 230)
 GHOST_LINE = (90, 255, 120)
+THRUST, THRUST_LIMIT, THRUSTER_MARK = (255, 140, 0), (255, 240, 60), (20, 20, 20)
+MEASURED = (250, 250, 250)
+AT_LIMIT = 0.99                 # |f| ≥ 99 % of the limit of its sign: "at its limit"
 LEGEND = (("τ applied (dark: clipped)", RED), ("w_env environment force", MAGENTA),
+          ("thrust of a thruster (yellow: at its limit)", THRUST),
           ("wind (where the air goes)", BLACK), ("current (where the water goes)", CYAN),
-          ("y_d ghost outline", GHOST_LINE), ("reference path", (60, 200, 90)))
+          ("y_d ghost outline", GHOST_LINE), ("reference path", (60, 200, 90)),
+          ("η measured (sensors)", MEASURED))
 TRAIL_LOG_RANGE = (-4.0, 2.0)   # log10 m: the trail's colour scale
 TRAIL_CMAP = "autumn_r"
 FREEBOARD = 6.0
+THRUST_Z = -FREEBOARD - 1.0   # thruster arrows and markers: just above the deck (z down)
 
 
 def force_arrow_length(f: float | np.ndarray) -> np.ndarray:
@@ -158,6 +171,46 @@ def body_arrows(f: np.ndarray, z: float, length: float) -> np.ndarray:
     return out
 
 
+def thruster_arrows(thrusters: tuple, thrust: np.ndarray, z: float = THRUST_Z) -> np.ndarray:
+    """(n, 2, 3) arrows in the hull frame, one per thruster (``actuators.Thruster``): from its
+    (x, y) to (x, y) + sign(f) (cos α, sin α) ``force_arrow_length(f)``, f its delivered
+    thrust (N, ``thrust[i]``; > 0 along α). NaN draws as a zero-length arrow."""
+    n = len(thrusters)
+    f = np.nan_to_num(np.asarray(thrust, float)[:n], nan=0.0, posinf=0.0, neginf=0.0)
+    out = np.zeros((n, 2, 3))
+    out[:, :, 2] = z
+    for i, th in enumerate(thrusters):
+        out[i, :, 0], out[i, :, 1] = th.x, th.y
+        ln = float(force_arrow_length(f[i])) * (1.0 if f[i] >= 0 else -1.0)
+        out[i, 1, 0] += ln * math.cos(th.alpha)
+        out[i, 1, 1] += ln * math.sin(th.alpha)
+    return out
+
+
+def thruster_at_limit(thrusters: tuple, thrust: np.ndarray) -> np.ndarray:
+    """Per thruster: delivered thrust f within ``AT_LIMIT`` of the limit of its sign
+    (f ≥ AT_LIMIT f_max, or f ≤ AT_LIMIT f_min); False for NaN."""
+    f = np.asarray(thrust, float)[:len(thrusters)]
+    hi = np.array([th.f_max for th in thrusters])
+    lo = np.array([th.f_min for th in thrusters])
+    with np.errstate(invalid="ignore"):
+        return (f >= AT_LIMIT * hi) | (f <= AT_LIMIT * lo)
+
+
+def thruster_colors(thrusters: tuple, thrust: np.ndarray) -> np.ndarray:
+    """(n, 3) uint8: ``THRUST``, or ``THRUST_LIMIT`` for a thruster at its limit."""
+    at = thruster_at_limit(thrusters, thrust)
+    return np.array([THRUST_LIMIT if a else THRUST for a in at], dtype=np.uint8).reshape(-1, 3)
+
+
+def measured_mark(length: float) -> np.ndarray:
+    """The measured-pose marker in its own frame (x bow, y starboard, z down; m): a cross of
+    ±0.06 L at the measured position and a heading tick 0.3 L along the measured ψ."""
+    a, z = 0.06 * length, -FREEBOARD - 2.0
+    return np.array([[[-a, 0, z], [a, 0, z]], [[0, -a, z], [0, a, z]],
+                     [[0, 0, z], [0.3 * length, 0, z]]])
+
+
 def tau_colors(snap: Snapshot, cfg: Config) -> np.ndarray:
     flags = sat_flags(snap.tau, snap.tau_cmd, cfg)
     xy = DARK_RED if flags[0] or flags[1] else RED
@@ -209,10 +262,19 @@ class SceneHandles:
     trail_version: int = -1
     tau_colors: np.ndarray | None = None
     vessel_size: tuple[float, float] = (0.0, 0.0)
+    #: thrust arrows and position markers of the thrusters (None without thrusters)
+    thrust: Any = None
+    thrust_marks: Any = None
+    thrusters: tuple = ()
+    thrust_colors: np.ndarray | None = None
+    #: the measured pose (frame) and its marker, shown with sensors
+    measured: Any = None
+    measured_mark: Any = None
 
 
-def build_scene(server: Any, cfg: Config) -> SceneHandles:
-    """Create the scene for ``cfg`` on ``server`` (viser) and return its handles."""
+def build_scene(server: Any, cfg: Config, thrusters: tuple = ()) -> SceneHandles:
+    """Create the scene for ``cfg`` on ``server`` (viser) and return its handles;
+    ``thrusters`` the plant's (``Plant.thrusters``), drawn on the hull."""
     sc = server.scene
     sc.set_up_direction("-z")
     ref_c = reference.path_points(cfg.reference, 361)[:, :2].mean(axis=0)
@@ -266,8 +328,47 @@ def build_scene(server: Any, cfg: Config) -> SceneHandles:
     h = SceneHandles(grid, path, vessel, hull, bridge, desired, ghost, ghost_outline, tau,
                      w_env, wind, current, trail, label, north, north_label, scale_bar,
                      scale_label, vessel_size=(cfg.vessel.length, cfg.vessel.beam))
+    h.measured = sc.add_frame("/measured", show_axes=False, visible=False)
+    h.measured_mark = sc.add_line_segments("/measured/mark", measured_mark(cfg.vessel.length),
+                                           MEASURED, thickness=3.0, thickness_units="screen")
+    set_thrusters(server, h, thrusters)
     set_environment(h, cfg)
     return h
+
+
+def set_thrusters(server: Any, h: SceneHandles, thrusters: tuple) -> None:
+    """(Re)create the thruster arrows and markers when the layout changed (a scenario
+    switch); none without thrusters."""
+    thrusters = tuple(thrusters)
+    if thrusters == h.thrusters and (h.thrust is not None or not thrusters):
+        return
+    for node in (h.thrust, h.thrust_marks):
+        if node is not None:
+            node.remove()
+    h.thrust = h.thrust_marks = h.thrust_colors = None
+    h.thrusters = thrusters
+    if not thrusters:
+        return
+    sc = server.scene
+    n = len(thrusters)
+    h.thrust_colors = np.array([THRUST] * n, dtype=np.uint8)
+    h.thrust = sc.add_arrows("/vessel/thrusters/thrust", thruster_arrows(thrusters, np.zeros(n)),
+                             h.thrust_colors, shaft_radius=0.8, head_radius=2.2,
+                             head_length=6.0)
+    pts = np.array([[th.x, th.y, THRUST_Z] for th in thrusters])
+    h.thrust_marks = sc.add_point_cloud("/vessel/thrusters/position", pts,
+                                        np.array([THRUSTER_MARK] * n, dtype=np.uint8),
+                                        point_size=3.0, point_shape="circle",
+                                        precision="float32")
+
+
+def set_measured(server: Any, h: SceneHandles, cfg: Config) -> None:
+    """The measured-pose marker for the vessel's length (a scenario switch)."""
+    if h.measured_mark is not None:
+        h.measured_mark.remove()
+    h.measured_mark = server.scene.add_line_segments(
+        "/measured/mark", measured_mark(cfg.vessel.length), MEASURED, thickness=3.0,
+        thickness_units="screen")
 
 
 def _vessel_meshes(sc: Any, cfg: Config) -> tuple[Any, Any, Any, Any]:
@@ -299,6 +400,8 @@ def set_vessel(server: Any, h: SceneHandles, cfg: Config) -> None:
         node.remove()
     h.hull, h.bridge, h.ghost, h.ghost_outline = _vessel_meshes(server.scene, cfg)
     h.vessel_size = size
+    if h.measured is not None:
+        set_measured(server, h, cfg)
 
 
 def set_environment(h: SceneHandles, cfg: Config) -> None:
@@ -343,6 +446,20 @@ def update_scene(h: SceneHandles, snap: Snapshot, cfg: Config, *, slow: bool) ->
         h.tau.colors = colors
         h.tau_colors = colors
     h.w_env.points = body_arrows(snap.w_env, -7.0, L)
+    if h.thrust is not None:
+        h.thrust.points = thruster_arrows(h.thrusters, snap.thrust)
+        tc = thruster_colors(h.thrusters, snap.thrust)
+        if h.thrust_colors is None or not np.array_equal(tc, h.thrust_colors):
+            h.thrust.colors = tc
+            h.thrust_colors = tc
+    if h.measured is not None:
+        show = bool(cfg.sensors.enabled and snap.has_row and np.all(np.isfinite(snap.eta_meas)))
+        if show:
+            m = snap.eta_meas
+            h.measured.position = (m[0], m[1], 0.0)
+            h.measured.wxyz = wxyz(m[2])
+        if h.measured.visible != show:
+            h.measured.visible = show
     h.wind.position = pos
     h.current.position = pos
     h.label.position = pos + [0.0, 0.0, -45.0]

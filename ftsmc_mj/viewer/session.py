@@ -24,6 +24,12 @@ Choices (documented in ``docs/viewer.md``):
   ``SAMPLED``; the others NaN) goes to a ring that holds the chart window; about
   ``PER_COLUMN`` samples per pixel column, so the min/max envelope of each column (``panel``)
   covers the switching.
+* **Extra channels** (real actuators and sensors): when the simulation records extra rows
+  (``Simulation.records_extra``: sensors or thrusters on), the snapshot carries each
+  thruster's clipped command and delivered thrust (``row("thrust_cmd")``, ``row("thrust")``)
+  and the measured η the controller was given (``row("eta_meas")``); a sample row is
+  ``ROW_COLS`` wide, the ``sim.COL`` layout followed by the ``rows.XCHANNELS`` layout at
+  ``XOFF`` (NaN when not recorded), so the rerun writer gets both from one row.
 * **Trail**: the travelled path, 0.5 m between points, at most ``TRAIL_LENGTH`` m long (less
   than a lap of the 150 m circle, 942 m), each point with the tracking error |S1[n, e]| (m).
 """
@@ -41,6 +47,7 @@ import numpy as np
 
 from .. import config, sim
 from ..config import Config
+from ..rows import N_XCOLS, THR_MAX, XCOL
 from ..validation import ConfigError, SimulationError
 
 SPEED_MIN, SPEED_MAX = 0.1, 500.0
@@ -51,6 +58,10 @@ H_TIERS = ((40.0, 0.001), (100.0, 0.005), (math.inf, 0.01))
 H_CHOICES = {"1 ms": 0.001, "2 ms": 0.002, "5 ms": 0.005, "10 ms": 0.01}
 #: channels the viewer samples (a subset of ``sim.CHANNELS``, in ``sim.COL`` layout)
 SAMPLED = ("eta", "eta_d", "S1", "S2", "D_hat", "D_true", "tau_cmd", "tau", "w_env")
+#: extra channels the viewer samples when the simulation records them (``rows.XCOL`` layout)
+SAMPLED_X = ("eta_meas", "thrust_cmd", "thrust")
+XOFF = sim.N_COLS                       # first column of the extra channels in a sample row
+ROW_COLS = sim.N_COLS + N_XCOLS         # width of a sample row
 LIVE_KEYS = ("wind", "current", "saturation")
 CHART_COLUMNS = 300        # pixel columns of a chart (its width in the panel, about)
 PER_COLUMN = 6             # samples per pixel column (the min/max envelope needs several)
@@ -133,6 +144,12 @@ class Snapshot:
     tau_cmd: np.ndarray
     tau: np.ndarray
     w_env: np.ndarray
+    #: per thruster (``rows.THR_MAX`` entries, NaN past the layout's or when not recorded):
+    #: the clipped command and the delivered thrust (N)
+    thrust_cmd: np.ndarray = dataclasses.field(default_factory=lambda: np.full(THR_MAX, np.nan))
+    thrust: np.ndarray = dataclasses.field(default_factory=lambda: np.full(THR_MAX, np.nan))
+    #: the measured η the controller was given (NED; m, m, rad; NaN when not recorded)
+    eta_meas: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
 
     @property
     def has_row(self) -> bool:
@@ -203,7 +220,17 @@ class Session:
         if s.k == 0:
             e = np.array(self.cfg.eta0, float)
             return Snapshot(s.t, 0, s.h, e, nan.copy(), *(nan.copy() for _ in range(7)))
-        return Snapshot(s.t, s.k, s.h, *(s.row(n) for n in SAMPLED))
+        snap = Snapshot(s.t, s.k, s.h, *(s.row(n) for n in SAMPLED))
+        if s.records_extra:
+            snap.thrust_cmd, snap.thrust = s.row("thrust_cmd"), s.row("thrust")
+            if self.cfg.sensors.enabled:
+                snap.eta_meas = s.row("eta_meas")
+        return snap
+
+    @property
+    def thrusters(self) -> tuple:
+        """The plant's thrusters (``actuators.Thruster``; empty for generalised motors)."""
+        return tuple(self.sim.plant.thrusters)
 
     @property
     def measured_speed(self) -> float:
@@ -435,11 +462,15 @@ class Session:
 
     def _take_sample(self) -> None:
         s = self.sim
-        row = np.full(sim.N_COLS, np.nan)
+        row = np.full(ROW_COLS, np.nan)
         row[0] = s.t
         for name in SAMPLED:
             c = sim.COL[name]
             row[c:c + 3] = s.row(name)
+        if s.records_extra:
+            for name in SAMPLED_X:
+                c, w = XCOL[name]
+                row[XOFF + c:XOFF + c + w] = s.row(name)
         self.samples.append(row)
         while self.samples and self.samples[0][0] < row[0] - self.chart_window:
             self.samples.popleft()
@@ -461,16 +492,16 @@ class Session:
         self.trail_version += 1
 
     def samples_array(self) -> np.ndarray:
-        """The chart window's samples, (N, sim.N_COLS)."""
+        """The chart window's samples, (N, ``ROW_COLS``)."""
         if not self.samples:
-            return np.empty((0, sim.N_COLS))
+            return np.empty((0, ROW_COLS))
         return np.array(self.samples)
 
     def take_fresh(self) -> np.ndarray:
         """Rows sampled since the last call (``fresh`` must be a list: recording on)."""
         rows = self.fresh or []
         self.fresh = []
-        return np.array(rows) if rows else np.empty((0, sim.N_COLS))
+        return np.array(rows) if rows else np.empty((0, ROW_COLS))
 
 
 def fmt_value(v: Any) -> str:
@@ -481,8 +512,9 @@ def fmt_value(v: Any) -> str:
 
 def sat_flags(tau: np.ndarray, tau_cmd: np.ndarray, cfg: Config) -> list[str]:
     """Per axis: '' (inside the limits, or unknown), 'max' or 'min' (clipped), from τ
-    applied against ν̂ commanded (eq. 38)."""
-    if not cfg.saturation.enabled:
+    applied against ν̂ commanded (eq. 38). None with thrusters: there τ applied differs from
+    the command by the thrusters' lag too, and their own limits are shown per thruster."""
+    if not cfg.saturation.enabled or cfg.actuators.kind == "thrusters":
         return ["", "", ""]
     out = []
     for i in range(3):
