@@ -258,14 +258,22 @@ def test_thruster_arrows_stand_at_the_thrusters_and_follow_the_logged_thrust():
     row = s.samples_array()[-1]
     c, _ = XCOL["thrust"]
     assert row[0] == pytest.approx(s.t) and np.array_equal(row[session.XOFF + c:][:6], f)
-    # colours: inside the limits orange; at ≥ 99 % of f_max or of f_min yellow
+    # colours: at its limit (dark) when f ≥ 99 % of f_max or ≤ 99 % of f_min, else the thrust
+    # colour; with the command, also when it is clipped at f_max / f_min (the table's flag)
+    lim = (scene.THRUST, scene.THRUST_LIMIT)
     test = np.array([0.5 * th[0].f_max, 0.995 * th[1].f_max, 0.995 * th[2].f_min,
                      th[4].f_min, 0.9 * th[5].f_min, np.nan])
     cols = scene.thruster_colors(th, test)
-    assert [tuple(c) for c in cols] == [scene.THRUST, scene.THRUST_LIMIT, scene.THRUST_LIMIT,
-                                       scene.THRUST_LIMIT, scene.THRUST, scene.THRUST]
+    assert [tuple(c) for c in cols] == [lim[i] for i in (0, 1, 1, 1, 0, 0)]
+    cmd = np.array([th[0].f_max, 0.0, 0.0, 0.0, th[5].f_min, np.nan])
+    assert list(scene.thruster_at_limit(th, test, cmd)) == [1, 1, 1, 1, 1, 0]
+    assert np.array_equal(scene.thruster_at_limit(th, f, snap.thrust_cmd),
+                          (np.abs(snap.thrust_cmd[:6] - [t.f_max for t in th]) < 1.0)
+                          | (np.abs(snap.thrust_cmd[:6] - [t.f_min for t in th]) < 1.0)
+                          | (f >= 0.99 * np.array([t.f_max for t in th]))
+                          | (f <= 0.99 * np.array([t.f_min for t in th])))
     text = panel.readout_markdown(snap, s.cfg, th)
-    assert "| bow1 |" in text and "| main_port |" in text
+    assert "| bow1 |" in text and "| main_port |" in text and "(clipped)" in text
 
 
 def test_measured_pose_with_sensors_and_none_without():

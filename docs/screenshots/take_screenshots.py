@@ -2,8 +2,10 @@
 
 ``PYTHONPATH=. python docs/screenshots/take_screenshots.py`` writes, next to this file:
 ``first-render.png`` (the page as it first renders: t = 0), ``t10.png`` (paused at t ≈ 10 s,
-the transient just over) and ``after-reset.png`` (after Reset, paused). Small PNGs (palette
-quantised with Pillow).
+the transient just over) and ``after-reset.png`` (after Reset, paused); with ``thrusters``
+as argument only ``thrusters.png`` (supply-dp paused at t ≈ 10.5 s, the camera close to the
+hull: the six thrusters' arrows, four at their limits, two building up). Small PNGs
+(palette quantised with Pillow).
 """
 
 from __future__ import annotations
@@ -41,7 +43,38 @@ def close_notifications(page) -> None:
             pass
 
 
+def thrusters_shot() -> None:
+    """supply-dp at t ≈ 4 s, looked at from the south-west, close: the thrust arrows."""
+    v = viewer.Viewer(config.scenario("supply-dp"), port=0, speed=2.0)
+    v.start()
+    try:
+        with sync_playwright() as p:
+            br = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+            page = br.new_page(viewport={"width": 1600, "height": 1000})
+            page.goto(v.url)
+            page.get_by_text("Connected").first.wait_for(timeout=60000)
+            close_notifications(page)
+            while v.sim_time < 10.5:
+                time.sleep(0.05)
+            v.pause()
+            ship = v.scene.vessel.position
+            for client in v.server.get_clients().values():
+                client.camera.position = ship + [-45.0, -30.0, -120.0]
+                client.camera.look_at = ship
+            page.get_by_role("tab", name="State").click()
+            time.sleep(3.0)
+            close_notifications(page)
+            time.sleep(0.5)
+            save(page, "thrusters.png")
+            br.close()
+    finally:
+        v.stop()
+
+
 def main() -> int:
+    if sys.argv[1:] == ["thrusters"]:
+        thrusters_shot()
+        return 0
     v = viewer.Viewer(config.scenario("paper-4.2"), port=0, speed=5.0)
     v.start()
     try:

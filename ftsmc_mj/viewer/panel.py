@@ -204,19 +204,22 @@ def _num(x: float, fmt: str) -> str:
 
 def thruster_markdown(snap: Snapshot, thrusters: tuple) -> str:
     """Per thruster: its clipped command and delivered thrust (kN) and the thrust as a
-    percentage of the limit of its sign (f_max ahead, f_min astern; **bold** at its limit)."""
+    percentage of the limit of its sign (f_max ahead, f_min astern; **bold** at its limit,
+    ``scene.thruster_at_limit``); "(clipped)" when the command is at f_max or f_min."""
     from .scene import thruster_at_limit
 
     if not thrusters:
         return ""
     at = thruster_at_limit(thrusters, snap.thrust)
+    clipped = thruster_at_limit(thrusters, np.full(len(thrusters), np.nan), snap.thrust_cmd)
     lines = ["| thruster | command kN | thrust kN | of limit |", "|---|---:|---:|---:|"]
     for i, th in enumerate(thrusters):
         c, f = float(snap.thrust_cmd[i]), float(snap.thrust[i])
         lim = th.f_max if f >= 0 else -th.f_min
         pct = _num(100.0 * abs(f) / lim if math.isfinite(f) else math.nan, ".0f")
         pct = f"**{pct} %**" if at[i] else f"{pct} %"
-        lines.append(f"| {th.name} | {_num(c / 1e3, '.4g')} | {_num(f / 1e3, '.4g')} | {pct} |")
+        cmd = _num(c / 1e3, '.4g') + (" (clipped)" if clipped[i] else "")
+        lines.append(f"| {th.name} | {cmd} | {_num(f / 1e3, '.4g')} | {pct} |")
     return "\n".join(lines)
 
 

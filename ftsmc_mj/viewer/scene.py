@@ -12,9 +12,13 @@ The wind arrow points where the air goes (the config's direction is where it com
 Thrusters (``actuators.kind = "thrusters"``): each thruster is a marker at its (x, y) on the
 hull (body frame, from the CoM) and an arrow from there along its axis α, pointing the way
 its delivered thrust f pushes the hull (along α for f > 0, against it astern), with the same
-logarithmic length as τ; orange inside its limits, yellow when f is within ``AT_LIMIT`` of the
-limit of its sign (f_max ahead, f_min astern). With sensors, a white cross and heading tick
-mark the measured pose η_meas the controller was given.
+logarithmic length as τ; yellow inside its limits, dark (as a clipped τ) when the thruster
+delivers its limit: f within 1 − ``AT_LIMIT`` of the limit of its sign (f_max ahead, f_min
+astern). A clipped *command* alone does not darken it: the FTSMC's allocated command sits at
+a limit at nearly every step (measured on supply-dp: all six thrusters, every step of the
+first 30 s), so the colour would carry no information; the panel's table says it. With
+sensors, a white cross and heading tick mark the measured pose η_meas the controller was
+given.
 
 Colours (``LEGEND``, shown in the panel): τ red, w_env magenta, wind black, current cyan;
 the trail is coloured by log10 of the tracking error |S1[n, e]| on matplotlib's
@@ -40,11 +44,11 @@ from .session import Snapshot, sat_flags
 RED, DARK_RED = (220, 40, 40), (110, 0, 0)
 MAGENTA, BLACK, CYAN = (200, 60, 220), (15, 15, 15), (40, 210, 230)
 GHOST_LINE = (90, 255, 120)
-THRUST, THRUST_LIMIT, THRUSTER_MARK = (255, 140, 0), (255, 240, 60), (20, 20, 20)
+THRUST, THRUST_LIMIT, THRUSTER_MARK = (250, 210, 40), (140, 20, 0), (20, 20, 20)
 MEASURED = (250, 250, 250)
 AT_LIMIT = 0.99                 # |f| ≥ 99 % of the limit of its sign: "at its limit"
 LEGEND = (("τ applied (dark: clipped)", RED), ("w_env environment force", MAGENTA),
-          ("thrust of a thruster (yellow: at its limit)", THRUST),
+          ("thrust of a thruster", THRUST), ("thruster at its limit", THRUST_LIMIT),
           ("wind (where the air goes)", BLACK), ("current (where the water goes)", CYAN),
           ("y_d ghost outline", GHOST_LINE), ("reference path", (60, 200, 90)),
           ("η measured (sensors)", MEASURED))
@@ -187,18 +191,26 @@ def thruster_arrows(thrusters: tuple, thrust: np.ndarray, z: float = THRUST_Z) -
     return out
 
 
-def thruster_at_limit(thrusters: tuple, thrust: np.ndarray) -> np.ndarray:
-    """Per thruster: delivered thrust f within ``AT_LIMIT`` of the limit of its sign
-    (f ≥ AT_LIMIT f_max, or f ≤ AT_LIMIT f_min); False for NaN."""
-    f = np.asarray(thrust, float)[:len(thrusters)]
+def thruster_at_limit(thrusters: tuple, thrust: np.ndarray,
+                      command: np.ndarray | None = None) -> np.ndarray:
+    """Per thruster: at its limit when its delivered thrust f is beyond ``AT_LIMIT`` of the
+    limit of its sign (f ≥ AT_LIMIT f_max or f ≤ AT_LIMIT f_min), or, given ``command``
+    (clipped), when that equals f_max or f_min; NaN counts as not."""
+    n = len(thrusters)
+    f = np.asarray(thrust, float)[:n]
     hi = np.array([th.f_max for th in thrusters])
     lo = np.array([th.f_min for th in thrusters])
     with np.errstate(invalid="ignore"):
-        return (f >= AT_LIMIT * hi) | (f <= AT_LIMIT * lo)
+        at = (f >= AT_LIMIT * hi) | (f <= AT_LIMIT * lo)
+        if command is not None:
+            c = np.asarray(command, float)[:n]
+            at |= (np.abs(c - hi) <= 1e-9 * hi) | (np.abs(c - lo) <= -1e-9 * lo)
+    return at
 
 
 def thruster_colors(thrusters: tuple, thrust: np.ndarray) -> np.ndarray:
-    """(n, 3) uint8: ``THRUST``, or ``THRUST_LIMIT`` for a thruster at its limit."""
+    """(n, 3) uint8: ``THRUST``, or ``THRUST_LIMIT`` for a thruster delivering its limit
+    (``thruster_at_limit`` of the thrust alone)."""
     at = thruster_at_limit(thrusters, thrust)
     return np.array([THRUST_LIMIT if a else THRUST for a in at], dtype=np.uint8).reshape(-1, 3)
 
