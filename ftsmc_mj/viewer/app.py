@@ -577,7 +577,7 @@ class Viewer:
                 self._run_shown = s.run_index
                 sc.set_reference(S, s.cfg)
                 sc.set_vessel(self._server, S, s.cfg)
-                sc.set_thrusters(self._server, S, s.thrusters)
+                sc.set_thrusters(self._server, S, s.thrusters, s.cfg.vessel.length)
             if fast:
                 self._shown = s.version
                 pos = sc.update_scene(S, snap, s.cfg, slow=slow)

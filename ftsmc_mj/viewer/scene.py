@@ -217,10 +217,11 @@ def thruster_colors(thrusters: tuple, thrust: np.ndarray) -> np.ndarray:
 
 def measured_mark(length: float) -> np.ndarray:
     """The measured-pose marker in its own frame (x bow, y starboard, z down; m): a cross of
-    ±0.06 L at the measured position and a heading tick 0.3 L along the measured ψ."""
-    a, z = 0.06 * length, -FREEBOARD - 2.0
+    ±0.12 L at the measured position and a heading tick 0.4 L along the measured ψ, drawn
+    3 m above the deck."""
+    a, z = 0.12 * length, -FREEBOARD - 3.0
     return np.array([[[-a, 0, z], [a, 0, z]], [[0, -a, z], [0, a, z]],
-                     [[0, 0, z], [0.3 * length, 0, z]]])
+                     [[0, 0, z], [0.4 * length, 0, z]]])
 
 
 def tau_colors(snap: Snapshot, cfg: Config) -> np.ndarray:
@@ -279,6 +280,7 @@ class SceneHandles:
     thrust_marks: Any = None
     thrusters: tuple = ()
     thrust_colors: np.ndarray | None = None
+    thrust_key: tuple = ((), 0.0)
     #: the measured pose (frame) and its marker, shown with sensors
     measured: Any = None
     measured_mark: Any = None
@@ -341,19 +343,20 @@ def build_scene(server: Any, cfg: Config, thrusters: tuple = ()) -> SceneHandles
                      w_env, wind, current, trail, label, north, north_label, scale_bar,
                      scale_label, vessel_size=(cfg.vessel.length, cfg.vessel.beam))
     h.measured = sc.add_frame("/measured", show_axes=False, visible=False)
-    h.measured_mark = sc.add_line_segments("/measured/mark", measured_mark(cfg.vessel.length),
-                                           MEASURED, thickness=3.0, thickness_units="screen")
-    set_thrusters(server, h, thrusters)
+    set_measured(server, h, cfg)
+    set_thrusters(server, h, thrusters, cfg.vessel.length)
     set_environment(h, cfg)
     return h
 
 
-def set_thrusters(server: Any, h: SceneHandles, thrusters: tuple) -> None:
+def set_thrusters(server: Any, h: SceneHandles, thrusters: tuple, length: float) -> None:
     """(Re)create the thruster arrows and markers when the layout changed (a scenario
-    switch); none without thrusters."""
+    switch); none without thrusters. Arrow and marker sizes scale with the hull's length
+    (m): shaft radius 1.2 % of it, so they read alike on the 76 m and the 185 m hull."""
     thrusters = tuple(thrusters)
-    if thrusters == h.thrusters and (h.thrust is not None or not thrusters):
+    if (thrusters, float(length)) == h.thrust_key:
         return
+    h.thrust_key = (thrusters, float(length))
     for node in (h.thrust, h.thrust_marks):
         if node is not None:
             node.remove()
@@ -365,12 +368,12 @@ def set_thrusters(server: Any, h: SceneHandles, thrusters: tuple) -> None:
     n = len(thrusters)
     h.thrust_colors = np.array([THRUST] * n, dtype=np.uint8)
     h.thrust = sc.add_arrows("/vessel/thrusters/thrust", thruster_arrows(thrusters, np.zeros(n)),
-                             h.thrust_colors, shaft_radius=0.8, head_radius=2.2,
-                             head_length=6.0)
+                             h.thrust_colors, shaft_radius=0.012 * length,
+                             head_radius=0.03 * length, head_length=0.08 * length)
     pts = np.array([[th.x, th.y, THRUST_Z] for th in thrusters])
     h.thrust_marks = sc.add_point_cloud("/vessel/thrusters/position", pts,
                                         np.array([THRUSTER_MARK] * n, dtype=np.uint8),
-                                        point_size=3.0, point_shape="circle",
+                                        point_size=0.04 * length, point_shape="circle",
                                         precision="float32")
 
 
@@ -379,7 +382,7 @@ def set_measured(server: Any, h: SceneHandles, cfg: Config) -> None:
     if h.measured_mark is not None:
         h.measured_mark.remove()
     h.measured_mark = server.scene.add_line_segments(
-        "/measured/mark", measured_mark(cfg.vessel.length), MEASURED, thickness=3.0,
+        "/measured/mark", measured_mark(cfg.vessel.length), MEASURED, thickness=5.0,
         thickness_units="screen")
 
 
