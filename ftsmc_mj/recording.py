@@ -347,7 +347,9 @@ class RunWriter:
 def log_result(rec: rr.RecordingStream, result, max_rate: float = MAX_RATE_HZ) -> None:
     """Send a whole ``sim.Result`` to ``rec`` in columns: every row when it has at most
     ``FULL_ROWS`` rows (or ``max_rate=inf``), else the min/max of each 1/``max_rate`` s
-    bucket (``rrd_stride``); the travelled path in ``PATH_SEGMENTS`` growing segments."""
+    bucket (``rrd_stride``); the travelled path in ``PATH_SEGMENTS`` growing segments. With
+    thrusters it also sends the blueprint with their views (active and default), so a file
+    saved with the plain ``blueprint()`` shows them too."""
     bucket = rrd_stride(result, max_rate)
     cfg = result.config
     info = (f"{cfg.scenario} / {result.controller}: "
@@ -356,6 +358,9 @@ def log_result(rec: rr.RecordingStream, result, max_rate: float = MAX_RATE_HZ) -
             + f" of {len(result.t)} (control period {cfg.control_period:g} s, record stride "
               f"{cfg.record_stride}); results.npz holds every recorded row.")
     w = RunWriter(rec, cfg, bucket=bucket, controller=result.controller, info=info)
+    if w.thrusters:   # the default blueprint of a caller may not know them: one that does
+        rec.send_blueprint(blueprint(thrusters=tuple(th.name for th in w.thrusters)),
+                           make_active=True, make_default=True)
     xdata = getattr(result, "xdata", None)
     w.add(np.asarray(result.data), path_segments=PATH_SEGMENTS,
           xrows=None if xdata is None else np.asarray(xdata))

@@ -189,6 +189,16 @@ def test_thrusters_and_measured_eta_are_recorded(run_cached, tmp_path):
         assert np.all(lim == [th.f_max, th.f_min]) and th.f_min < 0 < th.f_max
         assert np.all((v >= th.f_min) & (v <= th.f_max))     # both inside the limits
     assert not any(k.startswith(f"thrusters/{n}") for n in ("bow1", "main_stbd") for k in got)
+    # the blueprint has a view per thruster, also in a file saved with the plain blueprint()
+    from ftsmc_mj import output
+    for f in (path, tmp_path / "out.rrd"):
+        if f != path:
+            output.write_rrd(r, f)
+        rd = RrdReader(str(f))
+        blob = "\n".join(str(ch.to_record_batch().column(n).to_pylist())
+                         for bp in rd.blueprints() for ch in rd.stream(store=bp)
+                         for n in ch.to_record_batch().schema.names if ":" in n)
+        assert all(f"/thrusters/{th.name}" in blob for th in layout), f
     t, m = scalars(got["tracking/eta_meas"])
     assert np.allclose(t, r.t) and np.array_equal(m, r.eta_meas)
     assert np.max(np.abs(m[:, :2] - r.eta[:, :2])) > 0.1     # noise of a 3.7 m GNSS
