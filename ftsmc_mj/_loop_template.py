@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from ftsmc_mj.hydro import b2n3, design_f3, mv3, n2b3, wrap_angle
-from ftsmc_mj.plant import P_N_THR, plant_post_step, plant_pre_step_io
+from ftsmc_mj.plant import P_N_THR, plant_pre_step_io, step_post
 from ftsmc_mj.reference import evaluate
 from ftsmc_mj.rows import (
     A_LAST_BAD,
@@ -49,8 +49,6 @@ from ftsmc_mj.rows import (
     C_Z,
     N_OUT,
     STATUS_BAD_CMD,
-    STATUS_BOUND,
-    STATUS_NONFINITE,
     STATUS_OK,
     STATUS_WARNING,
     THR_MAX,
@@ -204,21 +202,6 @@ def step_pre(k, h, qpos, qvel, act, ctrl, udata, xfrc, P, gust, kind, CP, cstate
                       wk[W_COUT:W_COUT + N_OUT])
     return _finish_pre(k, h, qpos, qvel, act, ctrl, udata, xfrc, P, gust, MP, rec, xrec,
                        rec_every, last, xlast, acc, wk)
-
-
-@njit(cache=True, nogil=True)
-def step_post(k, P, env, seed, qpos, qvel) -> int:
-    """After MuJoCo's step k: the gust for t_{k+1} (``env[0]``), then the state checks.
-
-    Returns STATUS_OK, STATUS_NONFINITE or STATUS_BOUND (bounds: ``sim.STATUS_TEXT``)."""
-    env[0] = plant_post_step(P, env[0], seed, k)
-    for i in range(3):
-        if not (math.isfinite(qpos[i]) and math.isfinite(qvel[i])):
-            return STATUS_NONFINITE
-    if (abs(qpos[0]) > 1e7 or abs(qpos[1]) > 1e7 or abs(qvel[0]) > 100.0
-            or abs(qvel[1]) > 100.0 or abs(qvel[2]) > 10.0):
-        return STATUS_BOUND
-    return STATUS_OK
 
 
 @njit(cache=True, nogil=True)

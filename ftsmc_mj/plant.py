@@ -53,6 +53,7 @@ from .params import (
     VesselParams,
     WindParams,
 )
+from .rows import STATUS_BOUND, STATUS_NONFINITE, STATUS_OK
 from .validation import ConfigError, SimulationError, check_finite_array
 
 
@@ -255,6 +256,23 @@ def plant_post_step(P: np.ndarray, gust: float, seed: np.uint64, k: int) -> floa
         return 0.0
     xi = hydro.gauss_noise(seed, np.uint64(k))
     return hydro.gust_update(gust, P[P_H], P[P_GUST_SIG], P[P_GUST_T], xi)
+
+
+@njit(cache=True, nogil=True)
+def step_post(k: int, P: np.ndarray, env: np.ndarray, seed: np.uint64, qpos: np.ndarray,
+              qvel: np.ndarray) -> int:
+    """After MuJoCo's step k: the gust for t_{k+1} into ``env[0]`` (``plant_post_step``), then
+    the state checks. Returns ``rows.STATUS_OK``, ``STATUS_NONFINITE`` or ``STATUS_BOUND``
+    (|n|, |e| ≤ 1e7 m, |u|, |v| ≤ 100 m/s, |r| ≤ 10 rad/s; ``sim.STATUS_TEXT``). The one copy:
+    the closed loop (``_loop_template``) and the Gymnasium env call it."""
+    env[0] = plant_post_step(P, env[0], seed, k)
+    for i in range(3):
+        if not (math.isfinite(qpos[i]) and math.isfinite(qvel[i])):
+            return STATUS_NONFINITE
+    if (abs(qpos[0]) > 1e7 or abs(qpos[1]) > 1e7 or abs(qvel[0]) > 100.0
+            or abs(qvel[1]) > 100.0 or abs(qvel[2]) > 10.0):
+        return STATUS_BOUND
+    return STATUS_OK
 
 
 _ZERO3 = np.zeros(3)

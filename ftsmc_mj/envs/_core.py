@@ -33,9 +33,10 @@ from .. import hydro
 from ..controller import F_BETA, F_EPS, F_K, F_MINV, F_PHI, F_PQ, _switch
 from ..controller import F_D as F_DAMP
 from ..controller import sig as sig_pow
-from ..plant import plant_post_step, plant_pre_step_io
+from ..plant import plant_pre_step_io
+from ..plant import step_post as post_step
 from ..reference import evaluate
-from ..rows import STATUS_BAD_CMD, STATUS_BOUND, STATUS_NONFINITE, STATUS_OK, STATUS_WARNING
+from ..rows import STATUS_BAD_CMD, STATUS_NONFINITE, STATUS_WARNING
 
 N_OBS = 18         # 21 with the observer's D̂ (``observe_d_hat``)
 OBS_NAMES = ("e", "e_dot", "nu", "y_d", "y_d_dot", "y_d_ddot", "D_hat")  # 3 each, in order
@@ -95,21 +96,6 @@ def reference(RP: np.ndarray, t: float, yd: np.ndarray, yd_dot: np.ndarray,
 def packed_reference(cfg) -> np.ndarray:
     """The packed reference handed to ``reference`` (pair of this module's one wrapper)."""
     return np.ascontiguousarray(cfg.reference.packed(), dtype=np.float64)
-
-
-@njit(cache=True, nogil=True)
-def post_step(k, P, env, seed, qpos, qvel) -> int:
-    """After MuJoCo's step k: the gust for t_{k+1} (``env[0]``, ``plant.plant_post_step``),
-    then the closed loop's state checks (those of its ``step_post``, ``_loop_template.py``,
-    which lives in the generated loop module; bounds in ``sim.STATUS_TEXT``)."""
-    env[0] = plant_post_step(P, env[0], seed, k)
-    for i in range(3):
-        if not (math.isfinite(qpos[i]) and math.isfinite(qvel[i])):
-            return STATUS_NONFINITE
-    if (abs(qpos[0]) > 1e7 or abs(qpos[1]) > 1e7 or abs(qvel[0]) > 100.0
-            or abs(qvel[1]) > 100.0 or abs(qvel[2]) > 10.0):
-        return STATUS_BOUND
-    return STATUS_OK
 
 
 @njit(cache=True, nogil=True)
