@@ -49,8 +49,11 @@ from .sim import (
     CHANNELS,
     COL,
     N_COLS,
+    N_XCOLS,
     STATUS_INTERRUPTED,
     STATUS_OK,
+    XCHANNELS,
+    XCOL,
     Result,
     Simulation,
     interrupted_message,
@@ -492,7 +495,7 @@ class StreamedResult(Result):
 
     def __getattr__(self, name: str) -> np.ndarray:
         d = self.__dict__
-        if name in COL and "raw_files" in d:
+        if (name in COL or name in XCOL) and name in d.get("raw_files", {}):
             return self._map(name)
         return super().__getattr__(name)
 
@@ -500,8 +503,17 @@ class StreamedResult(Result):
     def t(self) -> np.ndarray:
         return self._map("t")
 
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every array by its public name; the extra channels when they were recorded."""
+        out = {"t": self.t}
+        out.update({k: self._map(k) for k in CHANNELS})
+        out.update({k: self._map(k) for k, _ in XCHANNELS if k in self.raw_files})
+        return out
+
     def shape_of(self, name: str) -> tuple[int, ...]:
-        return (self.n_rows,) if name == "t" else (self.n_rows, 3)
+        if name == "t":
+            return (self.n_rows,)
+        return (self.n_rows, XCOL[name][1] if name in XCOL else 3)
 
     def _map(self, name: str) -> np.ndarray:
         shape = self.shape_of(name)
@@ -524,7 +536,11 @@ def run_streamed(cfg, folder: Path | str, progress=None, chunk: int = 20000) -> 
     row_b = N_COLS * 8
     mm = mmap.mmap(-1, max(rows * row_b, mmap.PAGESIZE))
     rec = np.frombuffer(mm, dtype=np.float64, count=rows * N_COLS).reshape(rows, N_COLS)
-    names = ["t", *CHANNELS]
+    # the extra rows (measurements, thrusters) when recorded: the same anonymous-map scheme
+    xrows = rows if s.records_extra else 0
+    xmm = mmap.mmap(-1, max(xrows * N_XCOLS * 8, mmap.PAGESIZE))
+    xrec = np.frombuffer(xmm, dtype=np.float64, count=xrows * N_XCOLS).reshape(xrows, N_XCOLS)
+    names = ["t", *CHANNELS] + ([k for k, _ in XCHANNELS] if s.records_extra else [])
     raw = {k: folder / f".{k}.raw" for k in names}
     files = {k: open(p, "wb") for k, p in raw.items()}
     written = 0
@@ -541,6 +557,14 @@ def run_streamed(cfg, folder: Path | str, progress=None, chunk: int = 20000) -> 
         for k in CHANNELS:
             c = COL[k]
             files[k].write(np.ascontiguousarray(block[:, c:c + 3]).tobytes())
+        if s.records_extra:
+            xb = xrec[written:upto]
+            for k, (c, w) in XCOL.items():
+                files[k].write(np.ascontiguousarray(xb[:, c:c + w]).tobytes())
+            xlo = (written * N_XCOLS * 8) // mmap.PAGESIZE * mmap.PAGESIZE
+            xhi = (upto * N_XCOLS * 8) // mmap.PAGESIZE * mmap.PAGESIZE
+            if xhi > xlo and hasattr(xmm, "madvise"):
+                xmm.madvise(mmap.MADV_DONTNEED, xlo, xhi - xlo)
         lo = (written * row_b) // mmap.PAGESIZE * mmap.PAGESIZE
         hi = (upto * row_b) // mmap.PAGESIZE * mmap.PAGESIZE
         if hi > lo and hasattr(mm, "madvise"):
@@ -553,7 +577,7 @@ def run_streamed(cfg, folder: Path | str, progress=None, chunk: int = 20000) -> 
         try:
             while s.k < n:
                 try:
-                    s.advance(min(chunk, n - s.k), rec, every)
+                    s.advance(min(chunk, n - s.k), rec, every, xrec)
                 finally:
                     flush()
                 if progress is not None:
@@ -566,10 +590,11 @@ def run_streamed(cfg, folder: Path | str, progress=None, chunk: int = 20000) -> 
     finally:
         for fh in files.values():
             fh.close()
-    base = make_result(cfg, np.zeros((0, N_COLS)), s.controller.name, status, message, wall,
+    base = make_result(cfg, np.zeros((0, N_COLS)), s.name, status, message, wall,
                        s.acc, s.h)
-    rec = block = None  # noqa: F841 - release the buffer's exports before closing it
+    rec = block = xrec = xb = None  # noqa: F841 - release the buffers' exports before closing
     mm.close()
+    xmm.close()
     res = StreamedResult(config=cfg, data=np.zeros((0, N_COLS)), controller=base.controller,
                          status=status, message=message, wall_time=wall, extra=base.extra)
     res.raw_files = raw

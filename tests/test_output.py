@@ -67,6 +67,22 @@ def test_streamed_run_equals_the_in_memory_run(tmp_path, monkeypatch):
     assert not list((tmp_path / "disk").glob(".*.raw"))
 
 
+@pytest.mark.parametrize("scenario", ["paper-4.2-real", "supply-dp"])
+def test_streamed_run_keeps_the_thruster_and_sensor_channels(tmp_path, monkeypatch, scenario):
+    """With thrusters and sensors the streamed results.npz holds the extra channels
+    (measurements, per-thruster command and thrust) too, equal to the in-memory run's."""
+    argv = ["run", "--scenario", scenario, "--duration", "0.5", "--no-rrd", "--no-figures",
+            "--quiet"]
+    assert cli.main([*argv, "--out", str(tmp_path / "mem")]) == 0
+    monkeypatch.setattr(output, "STREAM_ABOVE", 0)
+    assert cli.main([*argv, "--out", str(tmp_path / "disk")]) == 0
+    a, b = (np.load(tmp_path / d / "results.npz") for d in ("mem", "disk"))
+    extra = [k for k, _ in sim.XCHANNELS]
+    assert sorted(a.files) == sorted(b.files) == sorted(["t", *sim.CHANNELS, *extra])
+    for k in a.files:
+        assert np.array_equal(a[k], b[k], equal_nan=True), k
+
+
 def test_streamed_rows_are_not_held_in_memory(tmp_path):
     """run_streamed keeps a few MB resident whatever the run's length: 100 s at 1 kHz,
     every step recorded (36.8 MB of rows), grows the resident set by less than 12 MB."""
