@@ -172,12 +172,14 @@ def _finish_pre(k, h, qpos, qvel, act, ctrl, udata, xfrc, P, gust, MP, rec, xrec
         last[C_TAU_CMD + i] = cout[i]
         last[C_TAU + i] = pout[6 + i]
         last[C_W_ENV + i] = pout[9 + i]
-        xlast[X_ETA_M + i] = wk[W_ETA + i]
-        xlast[X_ETA_DOT_M + i] = wk[W_ETA_DOT + i]
-    nthr = int(P[P_N_THR])
-    for i in range(THR_MAX):
-        xlast[X_THR + i] = thr[i] if i < nthr else np.nan
-        xlast[X_THR + THR_MAX + i] = thr[THR_MAX + i] if i < nthr else np.nan
+    if xlast.shape[0] > 0:  # extra rows only when recorded (sensors or thrusters on)
+        for i in range(3):
+            xlast[X_ETA_M + i] = wk[W_ETA + i]
+            xlast[X_ETA_DOT_M + i] = wk[W_ETA_DOT + i]
+        nthr = int(P[P_N_THR])
+        for i in range(THR_MAX):
+            xlast[X_THR + i] = thr[i] if i < nthr else np.nan
+            xlast[X_THR + THR_MAX + i] = thr[THR_MAX + i] if i < nthr else np.nan
     _accumulate(acc, t, last)
     if rec_every > 0 and k % rec_every == 0:
         r = k // rec_every
@@ -253,7 +255,8 @@ def _pre_impl(k, idx, h, qpos, qvel, act, ctrl, udata, xfrc, P, env, kinds, CP, 
         st = step_pre(k, h[i], qpos[i], qvel[i], act[i], ctrl[i], udata[i], xfrc[i], P[i],
                       env[i, 0], kinds[i], CP[i], cst[i, :nst[i]], RP[i], MP[i], SS[i],
                       sstreams[i], rec[roff[i]:roff[i] + rrows[i]],
-                      xrec[xroff[i]:xroff[i] + xrows[i]], rev[i], last[i], xlast[i], acc[i],
+                      xrec[xroff[i]:xroff[i] + xrows[i]], rev[i], last[i],
+                      xlast[i] if xrows[i] > 0 else xlast[i, :0], acc[i],
                       wk[i])
         if st != STATUS_OK:
             status[i] = st
@@ -286,8 +289,8 @@ def _many_impl(stepf, mptr, dptr, nsub, qpos, qvel, act, ctrl, udata, xfrc, P, e
                            udata[i], xfrc[i], P[i], env[i], seeds[i], kinds[i], CP[i],
                            cst[i, :nst[i]], RP[i], MP[i], SS[i], sstreams[i], h[i], k0[i],
                            nsteps[i], rec[roff[i]:roff[i] + rrows[i]],
-                           xrec[xroff[i]:xroff[i] + xrows[i]], rev[i], last[i], xlast[i],
-                           acc[i])
+                           xrec[xroff[i]:xroff[i] + xrows[i]], rev[i], last[i],
+                           xlast[i] if xrows[i] > 0 else xlast[i, :0], acc[i])
         done[i] = k0[i] + d
         status[i] = st
 

@@ -195,7 +195,7 @@ class Simulation:
         #: extra rows (measurements, thrusters) are recorded when sensors or thrusters are on
         self.records_extra = bool(cfg.sensors.enabled or cfg.actuators.kind == "thrusters")
         self.last = np.zeros(N_COLS)
-        self.xlast = np.zeros(N_XCOLS)
+        self.xlast = np.zeros(N_XCOLS if self.records_extra else 0)  # empty: not kept
         self._wk = np.zeros(W_SIZE)
         self.reset()
 
@@ -242,6 +242,8 @@ class Simulation:
             return self.last[:1].copy()
         if name in XCOL:
             c, w = XCOL[name]
+            if self.xlast.size == 0:     # not recorded (sensors and thrusters off)
+                return np.full(w, np.nan)
             return self.xlast[c:c + w].copy()
         c = COL[name]
         return self.last[c:c + 3].copy()
