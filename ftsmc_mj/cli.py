@@ -597,8 +597,9 @@ def main(argv: list[str] | None = None) -> int:
     _sigterm_as_interrupt()
     try:
         if ns.cmd == "scenarios":
+            w = max(map(len, cfgmod.SCENARIO_HELP))
             for k, v in cfgmod.SCENARIO_HELP.items():
-                print(f"{k:10s} {v}")
+                print(f"{k:{w}s}  {v}")
             return 0
         if ns.cmd == "sweep":
             from . import sweep
