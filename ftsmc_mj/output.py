@@ -34,7 +34,6 @@ import shutil
 import signal
 import tempfile
 import threading
-import time
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -50,16 +49,14 @@ from .sim import (
     COL,
     N_COLS,
     N_XCOLS,
-    STATUS_INTERRUPTED,
-    STATUS_OK,
     XCHANNELS,
     XCOL,
     Result,
     Simulation,
-    interrupted_message,
     make_result,
+    run_into,
 )
-from .validation import ConfigError, SimulationError
+from .validation import ConfigError
 
 
 def read_metrics(folder: Path | str) -> dict:
@@ -571,22 +568,9 @@ def run_streamed(cfg, folder: Path | str, progress=None, chunk: int = 20000) -> 
             mm.madvise(mmap.MADV_DONTNEED, lo, hi - lo)
         written = upto
 
-    t0 = time.perf_counter()
-    status, message = STATUS_OK, ""
     try:
-        try:
-            while s.k < n:
-                try:
-                    s.advance(min(chunk, n - s.k), rec, every, xrec)
-                finally:
-                    flush()
-                if progress is not None:
-                    progress(s.k, n)
-        except SimulationError as exc:
-            status, message = s.status, str(exc)
-        except KeyboardInterrupt:
-            status, message = STATUS_INTERRUPTED, interrupted_message(s.k, s.h)
-        wall = time.perf_counter() - t0
+        status, message, wall = run_into(s, rec, xrec, chunk=chunk, progress=progress,
+                                         after_chunk=flush)
     finally:
         for fh in files.values():
             fh.close()

@@ -400,21 +400,36 @@ def run(cfg: Config, controller: Any = None, *, chunk: int = 20000,
     else:
         rec = np.zeros(shape)
     xrec = np.zeros((shape[0] if sim.records_extra else 0, N_XCOLS))
+    status, message, wall = run_into(sim, rec, xrec, chunk=chunk, progress=progress)
+    rows = (sim.k + every - 1) // every
+    return make_result(cfg, rec[:rows], sim.name, status, message, wall, sim.acc, sim.h,
+                       xrec[:rows] if sim.records_extra else None)
+
+
+def run_into(sim: Simulation, rec: np.ndarray, xrec: np.ndarray, *, chunk: int = 20000,
+             progress: Callable[[int, int], None] | None = None,
+             after_chunk: Callable[[], None] | None = None) -> tuple[int, str, float]:
+    """Advance ``sim`` to its configuration's end in chunks, rows into ``rec`` / ``xrec``
+    (every ``record_stride`` steps); ``after_chunk()`` runs after each chunk, even one cut
+    short (a caller that streams the rows to disk flushes there). Returns (status, message,
+    wall time s): a numerical failure or Ctrl-C between chunks ends the run, not raises."""
+    n, every = sim.cfg.n_steps, sim.cfg.record_stride
     t0 = _time.perf_counter()
     status, message = STATUS_OK, ""
     try:
         while sim.k < n:
-            sim.advance(min(chunk, n - sim.k), rec, every, xrec)
+            try:
+                sim.advance(min(chunk, n - sim.k), rec, every, xrec)
+            finally:
+                if after_chunk is not None:
+                    after_chunk()
             if progress is not None:
                 progress(sim.k, n)
     except SimulationError as exc:
         status, message = sim.status, str(exc)
     except KeyboardInterrupt:
         status, message = STATUS_INTERRUPTED, interrupted_message(sim.k, sim.h)
-    rows = (sim.k + every - 1) // every
-    return make_result(cfg, rec[:rows], sim.name, status, message,
-                       _time.perf_counter() - t0, sim.acc, sim.h,
-                       xrec[:rows] if sim.records_extra else None)
+    return status, message, _time.perf_counter() - t0
 
 
 def stop_message(status: int, k: int, h: float, detail: str = "") -> str:
