@@ -21,10 +21,8 @@ import math
 import os
 import re
 import signal
-import stat
 import sys
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +31,7 @@ from ._cache import version
 from .validation import ConfigError, check_choice
 
 #: a configuration file is a few kB; anything beyond this is refused unread
-CONFIG_MAX_BYTES = 1 << 20
+CONFIG_MAX_BYTES = cfgmod.CONFIG_MAX_BYTES
 
 #: units of the scalar configuration fields, shown by ``--help``
 UNITS = {
@@ -210,43 +208,8 @@ def parser() -> argparse.ArgumentParser:
 
 
 def load_config_file(path: Path | str) -> cfgmod.Config:
-    """A configuration file, read safely: a regular file of at most ``CONFIG_MAX_BYTES``,
-    UTF-8 TOML, nesting that Python can parse, ``scenario`` a known scenario's name; every
-    refusal a ConfigError (exit 2). A missing field takes the named scenario's value
-    (``config.load_toml``'s rule)."""
-    path = Path(path)
-    try:
-        st = path.stat()
-        if not stat.S_ISREG(st.st_mode):
-            raise ConfigError("--config", f"{path} is not a regular file")
-        with open(path, "rb") as fh:
-            raw = fh.read(CONFIG_MAX_BYTES + 1)
-    except OSError as exc:
-        raise ConfigError("config", f"cannot read {path}: {exc.strerror or exc}") from None
-    if len(raw) > CONFIG_MAX_BYTES:
-        raise ConfigError("--config", f"{path} is larger than {CONFIG_MAX_BYTES >> 20} MB (a "
-                          "configuration is a few kB)")
-    try:
-        text = raw.decode("utf-8")
-        if "\x00" in text:
-            raise UnicodeDecodeError("utf-8", raw, 0, 1, "NUL byte")
-    except UnicodeDecodeError:
-        raise ConfigError("--config", f"{path} is not a UTF-8 text file (binary?)") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("config", f"{path} is not valid TOML: {exc}") from None
-    except RecursionError:
-        raise ConfigError("config", f"{path} nests arrays or tables too deeply") from None
-    base = data.get("scenario", "paper-4.2")
-    if not isinstance(base, str):
-        raise ConfigError("scenario", "must be a string naming a scenario",
-                          type(base).__name__)
-    check_choice("scenario", base, tuple(cfgmod.SCENARIOS))
-    try:
-        return cfgmod.merge(cfgmod.scenario(base), data)
-    except RecursionError:
-        raise ConfigError("config", f"{path} nests arrays or tables too deeply") from None
+    """``--config``: ``config.load_toml``, the one safe reader of configuration files."""
+    return cfgmod.load_toml(path, flag="--config")
 
 
 FLAG_FIELDS = (("controller", "controller", "--controller"),

@@ -177,6 +177,13 @@ class Config:
             t = _resolve_type(f)
             if is_dataclass(t) and not isinstance(v, t):
                 raise ConfigError(f.name, f"must be a {t.__name__} section", v)
+        from . import vessels
+        try:  # the auto windage areas (0) come from the vessel: they must be valid too
+            vessels.resolve_wind(self.wind, self.vessel)
+        except ConfigError as exc:
+            raise ConfigError(exc.field, f"{exc.allowed}; an area of 0 (auto) is "
+                              "vessel.windage_height_* × vessel.beam / vessel.length",
+                              exc.value) from None
 
     @property
     def record_stride(self) -> int:
@@ -380,19 +387,49 @@ def save_toml(cfg: Config, path: Path | str) -> None:
     Path(path).write_text(tomli_w.dumps(to_dict(cfg)))
 
 
-def load_toml(path: Path | str) -> Config:
-    """Read a configuration file; a missing field takes the named scenario's value."""
+#: the largest configuration file read (a configuration is a few kB)
+CONFIG_MAX_BYTES = 1 << 20
+
+
+def load_toml(path: Path | str, flag: str = "config") -> Config:
+    """Read a configuration file safely: a regular file of at most ``CONFIG_MAX_BYTES``,
+    UTF-8 TOML, nesting that Python can parse, ``scenario`` a known scenario's name; every
+    refusal a ``ConfigError`` (``flag`` names the source in it, e.g. ``--config``). A missing
+    field takes the named scenario's value."""
+    import stat
+    path = Path(path)
     try:
-        text = Path(path).read_text()
+        st = path.stat()
+        if not stat.S_ISREG(st.st_mode):
+            raise ConfigError(flag, f"{path} is not a regular file")
+        with open(path, "rb") as fh:
+            raw = fh.read(CONFIG_MAX_BYTES + 1)
     except OSError as exc:
-        raise ConfigError("config", f"cannot read {path}: {exc.strerror}") from None
+        raise ConfigError("config", f"cannot read {path}: {exc.strerror or exc}") from None
+    if len(raw) > CONFIG_MAX_BYTES:
+        raise ConfigError(flag, f"{path} is larger than {CONFIG_MAX_BYTES >> 20} MB (a "
+                          "configuration is a few kB)")
+    try:
+        text = raw.decode("utf-8")
+        if "\x00" in text:
+            raise UnicodeDecodeError("utf-8", raw, 0, 1, "NUL byte")
+    except UnicodeDecodeError:
+        raise ConfigError(flag, f"{path} is not a UTF-8 text file (binary?)") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("config", f"{path} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError("config", f"{path} nests arrays or tables too deeply") from None
     base = data.get("scenario", "paper-4.2")
-    cfg = scenario(base) if base in SCENARIOS else Config(scenario=str(base))
-    return merge(cfg, data)
+    if not isinstance(base, str):
+        raise ConfigError("scenario", "must be a string naming a scenario",
+                          type(base).__name__)
+    check_choice("scenario", base, tuple(SCENARIOS))
+    try:
+        return merge(scenario(base), data)
+    except RecursionError:
+        raise ConfigError("config", f"{path} nests arrays or tables too deeply") from None
 
 
 def merge(cfg: Config, data: dict) -> Config:

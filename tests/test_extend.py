@@ -359,3 +359,21 @@ def test_gains_preset_from_the_cli(tmp_path):
 def test_tune_is_a_cli_command():
     p = _cli("tune", "--help", timeout=120)
     assert p.returncode == 0 and "--trials" in p.stdout
+
+
+def test_load_toml_reads_configuration_files_safely(tmp_path):
+    """config.load_toml (used by the viewer and scripts, not only the CLI) refuses a device,
+    a binary file and an oversized file with a ConfigError, without reading them whole."""
+    import time
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError, match="not a regular file"):
+        config.load_toml("/dev/zero")
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"# " + b"x" * (config.CONFIG_MAX_BYTES + 10))
+    with pytest.raises(ConfigError, match="larger than"):
+        config.load_toml(big)
+    binary = tmp_path / "bin.toml"
+    binary.write_bytes(b"\x00\x01\x02scenario")
+    with pytest.raises(ConfigError, match="UTF-8"):
+        config.load_toml(binary)
+    assert time.perf_counter() - t0 < 10.0

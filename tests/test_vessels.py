@@ -167,3 +167,16 @@ def test_thrust_limits():
     best = np.abs(T @ K) @ u_max  # every thruster pushing its own way on that axis
     assert np.allclose(hi, best, rtol=1e-12) and np.allclose(lo, -best, rtol=1e-12)
     SaturationParams(enabled=True, tau_min=lo, tau_max=hi)  # valid
+
+
+def test_auto_windage_out_of_range_is_refused_when_configured():
+    """An auto windage area (0) that the vessel makes invalid (here A_L = 8 m × 2e5 m) is
+    refused when the configuration is built, naming the field — not later, mid-run (found by
+    the hypothesis test of tests/test_hardening.py)."""
+    from ftsmc_mj import config
+    from ftsmc_mj.validation import ConfigError
+    with pytest.raises(ConfigError) as exc:
+        config.scenario("calm", **{"vessel.length": 2e5})
+    assert exc.value.field == "wind.area_lat" and "auto" in str(exc.value)
+    cfg = config.scenario("calm", **{"vessel.length": 2e5, "wind.area_lat": 1e4})
+    assert cfg.vessel.length == 2e5
