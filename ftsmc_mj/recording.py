@@ -168,12 +168,28 @@ def minmax_decimate(t: np.ndarray, v: np.ndarray, bucket: int) -> tuple[np.ndarr
     return tt, vv
 
 
+def tau_limits(cfg) -> tuple[np.ndarray, np.ndarray]:
+    """(τ_min, τ_max) per body axis [X, Y, N] (N, N, N·m) of the configured actuators: the
+    eq. 38 box (``saturation``) for the generalised motors; for thrusters the most each axis
+    can get from the thrusters' ranges, Σ_i max/min(b_ij f_min,i, b_ij f_max,i) (the
+    thrust box's extreme along that axis, the other axes free)."""
+    if getattr(cfg, "actuators", None) is not None and cfg.actuators.kind == "thrusters":
+        from . import actuators
+        thr = actuators.layout(cfg.actuators.layout)
+        B = actuators.config_matrix(thr)                       # (3, n): columns b_i
+        fmin = np.array([t.f_min for t in thr])
+        fmax = np.array([t.f_max for t in thr])
+        a, b = B * fmin, B * fmax
+        return np.minimum(a, b).sum(axis=1), np.maximum(a, b).sum(axis=1)
+    return np.asarray(cfg.saturation.tau_min, float), np.asarray(cfg.saturation.tau_max, float)
+
+
 def limit_fraction(values: np.ndarray, cfg) -> np.ndarray:
-    """Body-frame [X, Y, N] divided by the eq. 38 limit of its axis and sign: τ_max for
-    values ≥ 0, −τ_min for negative ones (dimensionless; ±1 = the limit)."""
-    hi = np.asarray(cfg.saturation.tau_max, float)
-    lo = -np.asarray(cfg.saturation.tau_min, float)
-    return np.where(values >= 0, values / hi, values / lo)
+    """Body-frame [X, Y, N] divided by the limit of its axis and sign (``tau_limits``: eq. 38,
+    or what the thrusters can deliver): τ_max for values ≥ 0, −τ_min for negative ones
+    (dimensionless; ±1 = the limit)."""
+    lo, hi = tau_limits(cfg)
+    return np.where(values >= 0, values / hi, values / -lo)
 
 
 class RunWriter:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from ftsmc_mj import recording, sim
+from ftsmc_mj import config, recording, sim
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -211,3 +211,25 @@ def test_no_thruster_entities_without_thrusters(run_cached, tmp_path):
     recording.write_rrd(r, path)
     got = read(path)
     assert not any(k.startswith("thrusters/") or k == "tracking/eta_meas" for k in got)
+
+
+@pytest.mark.parametrize("layout", ["tanker", "supply"])
+def test_tau_limits_of_thrusters_are_the_thrust_boxs_extremes(layout):
+    """With thrusters, τ's limit per axis is the most the thrusters can deliver along it:
+    checked against a brute force over every corner of the thrust box (a linear map of a box
+    reaches its extremes at corners)."""
+    import itertools
+
+    from ftsmc_mj import actuators
+    cfg = config.scenario("paper-4.2", **{"actuators.kind": "thrusters",
+                                          "actuators.layout": layout})
+    lo, hi = recording.tau_limits(cfg)
+    thr = actuators.layout(layout)
+    B = actuators.config_matrix(thr)
+    corners = np.array(list(itertools.product(*[(t.f_min, t.f_max) for t in thr])))
+    tau = corners @ B.T
+    assert np.allclose(hi, tau.max(axis=0)) and np.allclose(lo, tau.min(axis=0))
+    frac = recording.limit_fraction(np.array([hi, lo]), cfg)
+    assert np.allclose(frac, [[1, 1, 1], [-1, -1, -1]])
+    gen = config.scenario("paper-4.2")                       # generalised motors: eq. 38
+    assert np.array_equal(recording.tau_limits(gen)[1], gen.saturation.tau_max)

@@ -58,7 +58,8 @@ CHARTS = {
     "S1": ("tracking error log10 |S1|", "S1", "m", "rad"),
     "D_tilde": ("observer error log10 |D̃ = D̂ − D|", "D_tilde", "m/s²", "rad/s²"),
     "S2": ("sliding surface log10 |S2|", "S2", "m/s", "rad/s"),
-    "tau": ("τ applied / limit (asinh; ±1 = eq. 38)", "tau_frac", "", ""),
+    "tau": ("τ applied / limit (asinh; ±1 = eq. 38 or the thrusters' most)", "tau_frac", "",
+            ""),
 }
 SPEED_LABELS = tuple(f"{s:g}×" for s in SPEED_PRESETS)
 CAMERA_MODES = ("Orbit", "Top (N up)", "Follow")
