@@ -372,33 +372,10 @@ def preload_writers() -> threading.Thread:
     return th
 
 
-class _Flushing:
-    """A rerun stream that writes each ``send_columns`` out at once: rerun otherwise holds
-    every chunk until the stream closes (a full lap's 11 series: 117 → 63 MB peak,
-    measured)."""
-
-    def __init__(self, rec) -> None:
-        self._rec = rec
-
-    def send_columns(self, *args, **kwargs) -> None:
-        self._rec.send_columns(*args, **kwargs)
-        self._rec.flush()
-
-    def __getattr__(self, name: str):
-        return getattr(self._rec, name)
-
-
 def write_rrd(result, path: Path | str) -> None:
-    """``recording.write_rrd`` (the same recording id, blueprint and entities), flushing
-    after each entity's columns."""
-    import rerun as rr
-
+    """``run.rrd``: ``recording.write_rrd`` (the one writer; it flushes entity by entity)."""
     from . import recording
-    cfg = result.config
-    rid = f"{cfg.scenario}-{result.controller}-seed{cfg.seed}"
-    with rr.RecordingStream("ftsmc_mj", recording_id=rid, send_properties=False) as rec:
-        rec.save(str(path), default_blueprint=recording.blueprint())
-        recording.log_result(_Flushing(rec), result)
+    recording.write_rrd(result, path)
 
 
 def _trim_heap() -> None:

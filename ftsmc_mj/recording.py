@@ -382,12 +382,29 @@ def log_result(rec: rr.RecordingStream, result, max_rate: float = MAX_RATE_HZ) -
           xrows=None if xdata is None else np.asarray(xdata))
 
 
+class _Flushing:
+    """A rerun stream that writes each ``send_columns`` out at once: rerun otherwise holds
+    every chunk until the stream closes (a full lap's 11 series: 117 → 63 MB peak,
+    measured)."""
+
+    def __init__(self, rec: rr.RecordingStream) -> None:
+        self._rec = rec
+
+    def send_columns(self, *args, **kwargs) -> None:
+        self._rec.send_columns(*args, **kwargs)
+        self._rec.flush()
+
+    def __getattr__(self, name: str):
+        return getattr(self._rec, name)
+
+
 def write_rrd(result, path: Path | str, app_id: str = "ftsmc_mj",
               recording_id: str | None = None) -> None:
-    """Write ``result`` to an ``.rrd`` file (no viewer). Reproducible: no wall-clock timeline."""
+    """Write ``result`` to an ``.rrd`` file (no viewer), flushing entity by entity so that
+    rerun does not hold the whole run. Reproducible: no wall-clock timeline."""
     rid = recording_id or f"{result.config.scenario}-{result.controller}-seed{result.config.seed}"
     with rr.RecordingStream(app_id, recording_id=rid, send_properties=False) as rec:
         names = tuple(th.name for th in thrusters_of(result.config))
         rec.save(str(path), default_blueprint=blueprint(thrusters=names))
         rec.set_log_time_enabled(False)
-        log_result(rec, result)
+        log_result(_Flushing(rec), result)
